@@ -1,0 +1,31 @@
+"""The exception hierarchy: one root, one subclass per kind of failure.
+
+Every bad-input error also derives from ``ValueError`` (or ``TypeError``) so callers that
+catch the builtin still work; messages name the bad value and what is valid.
+"""
+
+from __future__ import annotations
+
+
+class MjassistError(Exception):
+    """Root of every error mjassist raises on purpose."""
+
+
+class InvalidArgumentError(MjassistError, ValueError):
+    """An argument has the wrong value: out of range, NaN, unknown name."""
+
+
+class InvalidTypeError(MjassistError, TypeError):
+    """An argument has the wrong type."""
+
+
+class SceneError(MjassistError):
+    """A scene cannot be built: too many objects to fit, or physics that does not settle."""
+
+
+class SceneFileError(SceneError, ValueError):
+    """A user's MJCF scene file is missing, does not parse, or breaks the planar contract."""
+
+
+class SimulationError(MjassistError):
+    """The physics produced non-finite values or MuJoCo raised a warning mid-run."""

@@ -1,0 +1,29 @@
+"""Find the files that ship inside the package (``mjassist.models``), never by repository paths."""
+
+from __future__ import annotations
+
+from importlib.resources import files
+from pathlib import Path
+
+from mjassist.errors import InvalidArgumentError
+
+
+def models_dir() -> Path:
+    """The installed ``models/`` folder as a real directory (MJCF includes need one)."""
+    root = files("mjassist.models")
+    path = Path(str(root))
+    if not path.is_dir():
+        raise FileNotFoundError(
+            f"mjassist's models folder is not a directory on disk ({root!r}); install mjassist "
+            "unzipped (pip installs it so by default)"
+        )
+    return path
+
+
+def model_file(name: str) -> Path:
+    """Path of a shipped model file, e.g. ``model_file("scene.xml")``."""
+    path = models_dir() / name
+    if not path.is_file():
+        available = sorted(p.name for p in models_dir().iterdir() if p.suffix in {".xml", ".npz"})
+        raise InvalidArgumentError(f"no shipped model file {name!r}; available: {available}")
+    return path

@@ -1,0 +1,214 @@
+"""Scenes: the gripper, the floor, the range scanner's viewpoints and planar props, settled.
+
+``Scene.generate(seed, n_objects)`` builds procedural clutter with ``mujoco.MjSpec``;
+``Scene.from_mjcf(path)`` takes a user's file of planar-constrained bodies. Both end settled in
+physics and hold the compiled model, the settled joint state and per-object metadata.
+"""
+
+from __future__ import annotations
+
+import logging
+import numbers
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from mjassist.clutter import Placer, place_props
+from mjassist.errors import InvalidArgumentError, InvalidTypeError, SceneError, SceneFileError
+from mjassist.gripper import GripperIndex
+from mjassist.objects import ObjectInfo, add_prop, sample_prop
+from mjassist.outline import object_infos
+from mjassist.physics import settle
+from mjassist.resources import model_file
+from mjassist.user_scene import check_in_plane, load_user_objects
+
+log = logging.getLogger(__name__)
+
+MAX_OBJECTS = 12  # a 0.6 m wide floor takes about 12 props of up to 7 cm, counting stacks
+GENERATE_ATTEMPTS = 12
+MAX_ABS_X_M = 0.40  # a settled prop farther out than this has left the scanned workspace
+PARK_X_M = 5.0  # props wait here, far outside the workspace, until they are placed
+
+
+def base_spec() -> mujoco.MjSpec:
+    """A fresh spec of the shipped ``scene.xml``: gripper, floor, lights, camera, scanner sites."""
+    return mujoco.MjSpec.from_file(str(model_file("scene.xml")))
+
+
+def _check_seed(seed: object) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
+        raise InvalidTypeError(f"seed must be an integer; got {seed!r} of type {type(seed).__name__}")
+    if int(seed) < 0:
+        raise InvalidArgumentError(f"seed must be >= 0; got {seed}")
+    return int(seed)
+
+
+def _check_count(n_objects: object) -> int:
+    if isinstance(n_objects, bool) or not isinstance(n_objects, numbers.Integral):
+        raise InvalidTypeError(f"n_objects must be an integer; got {n_objects!r}")
+    if not 1 <= int(n_objects) <= MAX_OBJECTS:
+        raise InvalidArgumentError(f"n_objects must be between 1 and {MAX_OBJECTS}; got {n_objects}")
+    return int(n_objects)
+
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    """A settled scene. ``qpos``/``qvel`` are the settled state, (nq,) and (nv,).
+
+    ``geom_object``: (ngeom,) object id of each geom, -1 for the floor, gripper and world.
+    ``spec`` is the spec the model was compiled from (its ``home`` key holds the settled state);
+    copy it before changing it.
+    """
+
+    model: mujoco.MjModel
+    spec: mujoco.MjSpec
+    qpos: NDArray[np.float64]
+    qvel: NDArray[np.float64]
+    ctrl: NDArray[np.float64]
+    objects: tuple[ObjectInfo, ...]
+    geom_object: NDArray[np.int64]
+    gripper: GripperIndex
+    seed: int | None
+    source: str
+    settle_time_s: float
+
+    @classmethod
+    def generate(cls, seed: int, n_objects: int = 8, *, max_settle_time_s: float = 5.0) -> Scene:
+        """Procedural clutter from ``seed``: the same seed gives the same scene, bit for bit."""
+        seed = _check_seed(seed)
+        n_objects = _check_count(n_objects)
+        rng = np.random.default_rng(seed)
+        # Rejection sampling: a draw whose props do not come to rest (a disc perched on a disc,
+        # a prop creeping down a slope) is replaced by the next draw of the same generator,
+        # so the result still depends on the seed alone.
+        for attempt in range(1, GENERATE_ATTEMPTS + 1):
+            try:
+                return cls._generate_once(rng, seed, n_objects, max_settle_time_s)
+            except SceneError as err:
+                log.debug("seed %d attempt %d rejected: %s", seed, attempt, err)
+                last = err
+        raise SceneError(
+            f"seed {seed}: no arrangement of {n_objects} objects came to rest in {GENERATE_ATTEMPTS} "
+            f"draws (last: {last}); use fewer objects"
+        )
+
+    @classmethod
+    def _generate_once(
+        cls, rng: np.random.Generator, seed: int, n_objects: int, max_settle_time_s: float
+    ) -> Scene:
+        props = [sample_prop(rng, i) for i in range(n_objects)]
+        spec = base_spec()
+        names = [f"object_{i}" for i in range(n_objects)]
+        for prop, name in zip(props, names, strict=True):
+            add_prop(spec, prop, name)
+        model = spec.compile()
+        data = mujoco.MjData(model)
+        _reset_home(model, data)
+        qpos_adr = np.array(
+            [[model.joint(f"{n}_{s}").qposadr[0] for s in ("x", "z", "theta")] for n in names]
+        )
+        geoms = [np.flatnonzero(model.geom_bodyid == model.body(n).id) for n in names]
+        for i in range(n_objects):  # park every prop apart, far from the workspace
+            data.qpos[qpos_adr[i]] = [PARK_X_M + 0.5 * i, 1.0, 0.0]
+        placer = Placer(model, data, qpos_adr, geoms, model.geom("floor").id)
+        place_props(rng, placer, props)
+        scene = cls._finish(model, spec, data, names, seed, f"generated(seed={seed})", max_settle_time_s)
+        strays = [o.name for o in scene.objects if abs(o.pose[0]) > MAX_ABS_X_M]
+        if strays:
+            raise SceneError(f"objects {strays} rolled out of the workspace (|x| > {MAX_ABS_X_M} m)")
+        return scene
+
+    @classmethod
+    def from_mjcf(cls, path: str | Path, *, max_settle_time_s: float = 10.0) -> Scene:
+        """A scene from a user's MJCF file of planar-constrained bodies (see ``user_scene``)."""
+        path = Path(path)
+        spec, names = load_user_objects(path, base_spec())
+        try:
+            model = spec.compile()
+        except ValueError as err:  # MuJoCo reports compile errors as ValueError
+            raise SceneFileError(f"{path}: the objects do not compile with the gripper scene: {err}") from err
+        check_in_plane(model, names, path)
+        data = mujoco.MjData(model)
+        _reset_home(model, data)
+        return cls._finish(model, spec, data, names, None, str(path), max_settle_time_s)
+
+    @classmethod
+    def _finish(cls, model, spec, data, names, seed, source, max_settle_time_s) -> Scene:
+        gripper = GripperIndex.from_model(model)
+        body_ids = [model.body(n).id for n in names]
+        t = settle(model, data, gripper, body_ids, max_time_s=max_settle_time_s)
+        log.info("scene %s settled after %.2f s of simulated time", source, t)
+        data.time = 0.0
+        key = spec.keys[0] if spec.keys else spec.add_key(name="home")
+        key.qpos = data.qpos.tolist()
+        key.qvel = data.qvel.tolist()
+        key.ctrl = data.ctrl.tolist()
+        geom_object = np.full(model.ngeom, -1, dtype=np.int64)
+        for i, b in enumerate(body_ids):
+            geom_object[_subtree_geoms(model, b)] = i
+        objects = object_infos(model, data, names, body_ids, geom_object)
+        return cls(
+            model=model,
+            spec=spec,
+            qpos=data.qpos.copy(),
+            qvel=data.qvel.copy(),
+            ctrl=data.ctrl.copy(),
+            objects=objects,
+            geom_object=geom_object,
+            gripper=gripper,
+            seed=seed,
+            source=source,
+            settle_time_s=t,
+        )
+
+    def new_data(self) -> mujoco.MjData:
+        """A fresh ``MjData`` at the settled state, forward-computed."""
+        data = mujoco.MjData(self.model)
+        data.qpos[:] = self.qpos
+        data.qvel[:] = self.qvel
+        data.ctrl[:] = self.ctrl
+        mujoco.mj_forward(self.model, data)
+        return data
+
+    def object_poses(self, data: mujoco.MjData) -> NDArray[np.float64]:
+        """(n, 3) current world poses (x, z, theta) of the objects' bodies."""
+        return np.array([_body_pose(data, o.body_id) for o in self.objects]).reshape(-1, 3)
+
+    def summary(self) -> str:
+        kinds: dict[str, int] = {}
+        for o in self.objects:
+            kinds[o.shape.value] = kinds.get(o.shape.value, 0) + 1
+        parts = ", ".join(f"{v} {k}" for k, v in sorted(kinds.items()))
+        return f"{self.source}: {len(self.objects)} objects ({parts}), settled in {self.settle_time_s:.2f} s"
+
+
+def _body_pose(data: mujoco.MjData, body_id: int) -> NDArray[np.float64]:
+    R = data.xmat[body_id].reshape(3, 3)
+    p = data.xpos[body_id]
+    return np.array([p[0], p[2], np.arctan2(R[2, 0], R[0, 0])])
+
+
+def _subtree_geoms(model: mujoco.MjModel, root_body: int) -> NDArray[np.int64]:
+    bodies = [b for b in range(model.nbody) if _is_descendant(model, b, root_body)]
+    return np.flatnonzero(np.isin(model.geom_bodyid, bodies))
+
+
+def _is_descendant(model: mujoco.MjModel, body: int, root: int) -> bool:
+    while body > 0:
+        if body == root:
+            return True
+        body = int(model.body_parentid[body])
+    return False
+
+
+def _reset_home(model: mujoco.MjModel, data: mujoco.MjData) -> None:
+    """Reset to the ``home`` keyframe: the gripper waits above the scene, open.
+
+    MuJoCo pads a keyframe shorter than the model with ``qpos0``, so props keep the poses
+    their bodies were given (procedural props are then placed; a user's stay where they are).
+    """
+    mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
+    mujoco.mj_forward(model, data)

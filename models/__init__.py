@@ -1,0 +1,1 @@
+"""MJCF models and data files shipped with mjassist (found through importlib.resources)."""
