@@ -8,8 +8,8 @@ import os
 # Offscreen rendering must be chosen before mujoco is first imported; respect a user's choice.
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from mjassist import se2  # noqa: E402
-from mjassist.errors import (  # noqa: E402
+from mjassist import se2
+from mjassist.errors import (
     InvalidArgumentError,
     InvalidTypeError,
     MjassistError,
@@ -17,11 +17,11 @@ from mjassist.errors import (  # noqa: E402
     SceneFileError,
     SimulationError,
 )
-from mjassist.features import SurfaceFeatures, estimate_features, scan  # noqa: E402
-from mjassist.gripper import GripperIndex  # noqa: E402
-from mjassist.objects import ObjectInfo, ShapeKind  # noqa: E402
-from mjassist.scene import MAX_OBJECTS, Scene  # noqa: E402
-from mjassist.sensing import RangeScan, range_scan  # noqa: E402
+from mjassist.features import SurfaceFeatures, estimate_features, scan
+from mjassist.gripper import GripperIndex
+from mjassist.objects import ObjectInfo, ShapeKind
+from mjassist.scene import MAX_OBJECTS, Scene
+from mjassist.sensing import RangeScan, range_scan
 
 __version__ = "0.1.0"
 

@@ -7,7 +7,7 @@ tracing"), so props start out resting on something without overlap; physics then
 
 from __future__ import annotations
 
-from enum import Enum
+from enum import StrEnum
 
 import mujoco
 import numpy as np
@@ -23,7 +23,7 @@ PLACEMENT_TRIES = 40
 _UNIT_CORNERS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
 
 
-class Arrangement(str, Enum):
+class Arrangement(StrEnum):
     FLOOR = "floor"
     TOUCHING = "touching"
     STACKED = "stacked"

@@ -63,7 +63,11 @@ class SurfaceFeatures:
 
     def subset(self, mask: NDArray[np.bool_] | IntArray) -> SurfaceFeatures:
         return SurfaceFeatures(
-            self.points[mask], self.theta[mask], self.curvature[mask], self.viewpoint[mask], self.object_id[mask]
+            self.points[mask],
+            self.theta[mask],
+            self.curvature[mask],
+            self.viewpoint[mask],
+            self.object_id[mask],
         )
 
 
@@ -78,7 +82,9 @@ def estimate_features(
         raise InvalidArgumentError(f"min_neighbours must be in [3, {MAX_NEIGHBOURS}]; got {min_neighbours}")
     pts = scan.points
     if len(pts) == 0:
-        return SurfaceFeatures(np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros(0, np.int64), np.zeros(0, np.int64))
+        return SurfaceFeatures(
+            np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros(0, np.int64), np.zeros(0, np.int64)
+        )
     k = min(MAX_NEIGHBOURS, len(pts))
     dist, idx = cKDTree(pts).query(pts, k=k, distance_upper_bound=radius_m)
     dist, idx = dist.reshape(len(pts), k), idx.reshape(len(pts), k)
@@ -99,10 +105,18 @@ def estimate_features(
     curvature = _parabola_curvature(nbr - pts[:, None, :], w, tangent, normal)
     theta = np.arctan2(normal[:, 1], normal[:, 0])
     ok = keep & np.isfinite(curvature)
-    return SurfaceFeatures(pts[ok].copy(), theta[ok], curvature[ok], scan.viewpoint[ok].copy(), scan.object_id[ok].copy())
+    return SurfaceFeatures(
+        pts[ok].copy(),
+        theta[ok],
+        curvature[ok],
+        scan.viewpoint[ok].copy(),
+        scan.object_id[ok].copy(),
+    )
 
 
-def _parabola_curvature(rel: FloatArray, w: FloatArray, tangent: FloatArray, normal: FloatArray) -> FloatArray:
+def _parabola_curvature(
+    rel: FloatArray, w: FloatArray, tangent: FloatArray, normal: FloatArray
+) -> FloatArray:
     """Fit h = a + b s + c s^2 to neighbours (weights w) in each point's frame; return -2c (1/m)."""
     s = np.einsum("nki,ni->nk", rel, tangent)
     h = np.einsum("nki,ni->nk", rel, normal)

@@ -8,7 +8,7 @@ its body origin's world pose is exactly its joints' values ``(x, z, theta)``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import StrEnum
 
 import mujoco
 import numpy as np
@@ -47,7 +47,7 @@ PALETTE = np.array(
 )
 
 
-class ShapeKind(str, Enum):
+class ShapeKind(StrEnum):
     """The kinds of prop; ``CUSTOM`` marks a user's object that is none of the others."""
 
     BOX = "box"
@@ -204,7 +204,10 @@ def add_prop(spec: mujoco.MjSpec, prop: PropSpec, name: str) -> None:
         # A cylinder's axis is its local z; R_x(-90 deg) points it along world y.
         s = np.sqrt(0.5)
         body.add_geom(
-            type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[prop.size[0], half_depth, 0.0], quat=[s, -s, 0.0, 0.0], **common
+            type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+            size=[prop.size[0], half_depth, 0.0],
+            quat=[s, -s, 0.0, 0.0],
+            **common,
         )
     else:
         mesh = prism_mesh(prop.outline_body)

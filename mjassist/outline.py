@@ -37,14 +37,16 @@ def geom_points_local(model: mujoco.MjModel, g: int) -> NDArray[np.float64]:
         return size * np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
     if kind == _G.mjGEOM_CYLINDER:
         rim = np.c_[size[0] * _unit_circle(), np.zeros(_N_RIM)]
-        return np.concatenate([rim + [0, 0, -size[1]], rim + [0, 0, size[1]]])
+        lift = np.array([0.0, 0.0, size[1]])
+        return np.concatenate([rim - lift, rim + lift])
     if kind == _G.mjGEOM_SPHERE:
         return size[0] * _sphere_points()
     if kind == _G.mjGEOM_ELLIPSOID:
         return size * _sphere_points()
     if kind == _G.mjGEOM_CAPSULE:
         ball = size[0] * _sphere_points()
-        return np.concatenate([ball + [0, 0, -size[1]], ball + [0, 0, size[1]]])
+        lift = np.array([0.0, 0.0, size[1]])
+        return np.concatenate([ball - lift, ball + lift])
     if kind == _G.mjGEOM_MESH:
         m = model.geom_dataid[g]
         adr, num = model.mesh_vertadr[m], model.mesh_vertnum[m]

@@ -60,3 +60,23 @@ def settle(
         f"objects did not come to rest within {max_time_s} s of simulated time "
         f"(fastest dof still at {fastest:.2e}); raise max_settle_time_s or use fewer objects"
     )
+
+
+def check_rest_from_restart(
+    model: mujoco.MjModel, data: mujoco.MjData, body_ids: list[int], *, seconds: float = 0.5
+) -> None:
+    """Restart a copy from ``data``'s state (as users do, with no solver warm start) and
+    raise SceneError unless the bodies stay at rest (|qvel| < 2 x SETTLE_VEL_TOL) for ``seconds``.
+
+    This rejects marginal balances that look still but topple once disturbed.
+    """
+    probe = mujoco.MjData(model)
+    probe.qpos[:], probe.ctrl[:] = data.qpos, data.ctrl
+    dofs = body_dofs(model, body_ids)
+    steps = max(1, round(SETTLE_CHECK_EVERY_S / model.opt.timestep))
+    for _ in range(max(1, round(seconds / SETTLE_CHECK_EVERY_S))):
+        mujoco.mj_step(model, probe, nstep=steps)
+        check_health(model, probe)
+        fastest = float(np.max(np.abs(probe.qvel[dofs]))) if dofs.size else 0.0
+        if fastest >= 2 * SETTLE_VEL_TOL:
+            raise SceneError(f"objects start moving again ({fastest:.1e}) when restarted from rest")

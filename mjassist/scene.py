@@ -21,7 +21,7 @@ from mjassist.errors import InvalidArgumentError, InvalidTypeError, SceneError, 
 from mjassist.gripper import GripperIndex
 from mjassist.objects import ObjectInfo, add_prop, sample_prop
 from mjassist.outline import object_infos
-from mjassist.physics import settle
+from mjassist.physics import check_rest_from_restart, settle
 from mjassist.resources import model_file
 from mjassist.user_scene import check_in_plane, load_user_objects
 
@@ -140,6 +140,7 @@ class Scene:
         gripper = GripperIndex.from_model(model)
         body_ids = [model.body(n).id for n in names]
         t = settle(model, data, gripper, body_ids, max_time_s=max_settle_time_s)
+        check_rest_from_restart(model, data, body_ids)
         log.info("scene %s settled after %.2f s of simulated time", source, t)
         data.time = 0.0
         key = spec.keys[0] if spec.keys else spec.add_key(name="home")

@@ -87,6 +87,7 @@ def check_in_plane(model: mujoco.MjModel, names: list[str], path: Path) -> None:
         mujoco.mju_quat2Mat(R, model.body_quat[b])
         if abs(model.body_pos[b][1]) > _AXIS_TOL or not _is_axis(R.reshape(3, 3)[:, 1], (0, 1, 0)):
             raise SceneFileError(
-                f"{path}: body {name[len(USER_PREFIX):]!r} must sit in the plane y = 0 and be rotated "
-                f"only about y; it has pos {model.body_pos[b].tolist()} and quat {model.body_quat[b].tolist()}"
+                f"{path}: body {name[len(USER_PREFIX) :]!r} must sit in the plane y = 0 and be "
+                f"rotated only about y; it has pos {model.body_pos[b].tolist()} "
+                f"and quat {model.body_quat[b].tolist()}"
             )

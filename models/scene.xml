@@ -30,7 +30,7 @@
     <texture name="groundplane" type="2d" builtin="checker" mark="edge" rgb1="0.2 0.3 0.4"
              rgb2="0.1 0.2 0.3" markrgb="0.8 0.8 0.8" width="300" height="300"/>
     <material name="groundplane" texture="groundplane" texuniform="true" texrepeat="5 5"
-              reflectance="0.1"/>
+              reflectance="0.0"/>
     <material name="scanner_mat" rgba="0.1 0.8 0.2 0.5"/>
   </asset>
 
@@ -41,11 +41,11 @@
     <!-- Plane with its top at z = 0; size 0 0 renders it infinite, 0.05 is the grid spacing. -->
     <geom name="floor" type="plane" size="0 0 0.05" material="groundplane" group="1"/>
     <!--
-      Looks along +y at the x-z plane from 1.1 m. fovy 45 degrees sees +-0.46 m vertically, so
-      z in [-0.24, 0.68] m; at a 4:3 frame x in [-0.61, 0.61] m. The working region x in
-      [-0.35, 0.35], z in [0, 0.45] is in view at any usual aspect ratio.
+      Looks along +y at the x-z plane from 0.8 m, level, so the plane is seen face-on. fovy 40
+      degrees sees +-0.29 m vertically, z in [-0.12, 0.46] m; at 4:3, x in [-0.39, 0.39] m: the
+      workspace (x in [-0.3, 0.3]) and the gripper's home (z = 0.3) are in view.
     -->
-    <camera name="front" pos="0 -1.1 0.22" xyaxes="1 0 0 0 0 1" fovy="45"/>
+    <camera name="front" pos="0 -0.8 0.17" xyaxes="1 0 0 0 0 1" fovy="40"/>
     <!-- The range scanner's viewpoints (group 4: hidden unless asked for). -->
     <site name="scanner_top" pos="0 0 0.6" size="0.01" material="scanner_mat" group="4"/>
     <site name="scanner_left" pos="-0.45 0 0.3" size="0.01" material="scanner_mat" group="4"/>

@@ -38,9 +38,7 @@ def scene_with_box() -> mujoco.MjModel:
     body.add_joint(name="box_x", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0])
     body.add_joint(name="box_z", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1])
     body.add_joint(name="box_theta", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, -1, 0])
-    body.add_geom(
-        name="box", type=mujoco.mjtGeom.mjGEOM_BOX, size=BOX_HALF_SIZE, density=BOX_DENSITY
-    )
+    body.add_geom(name="box", type=mujoco.mjtGeom.mjGEOM_BOX, size=BOX_HALF_SIZE, density=BOX_DENSITY)
     return spec.compile()
 
 
@@ -103,12 +101,8 @@ def test_tcp_pose_is_qpos_and_fingertips_sit_at_plus_minus_q() -> None:
         np.testing.assert_allclose(data.body("gripper").xpos, [x, 0.0, z], atol=1e-12)
         closing_axis = R[:, 0]  # the TCP frame's x axis in the world
         tcp = data.site("tcp").xpos
-        np.testing.assert_allclose(
-            data.geom("fingertip_right").xpos, tcp + q * closing_axis, atol=1e-12
-        )
-        np.testing.assert_allclose(
-            data.geom("fingertip_left").xpos, tcp - q * closing_axis, atol=1e-12
-        )
+        np.testing.assert_allclose(data.geom("fingertip_right").xpos, tcp + q * closing_axis, atol=1e-12)
+        np.testing.assert_allclose(data.geom("fingertip_left").xpos, tcp - q * closing_axis, atol=1e-12)
         assert data.ten_length[model.tendon("aperture").id] == pytest.approx(2 * q, abs=1e-12)
         assert model.geom("fingertip_left").size[0] == FINGERTIP_RADIUS
 
@@ -119,9 +113,7 @@ def test_positive_theta_turns_counter_clockwise_seen_from_minus_y() -> None:
     mujoco.mj_kinematics(model, data)
     # At theta = 0 the fingers point down (-z); a quarter turn CCW (x right, z up) points them +x.
     palm_to_tcp = data.site("tcp").xpos - data.geom("palm").xpos
-    np.testing.assert_allclose(
-        palm_to_tcp / np.linalg.norm(palm_to_tcp), [1.0, 0.0, 0.0], atol=1e-12
-    )
+    np.testing.assert_allclose(palm_to_tcp / np.linalg.norm(palm_to_tcp), [1.0, 0.0, 0.0], atol=1e-12)
 
 
 # --- dynamics ------------------------------------------------------------------------------------

@@ -139,9 +139,7 @@ def test_scene_spec_accepts_added_planar_objects() -> None:
         body = spec.worldbody.add_body(name=f"box{i}", pos=[-0.2 + 0.2 * i, 0.0, 0.03])
         body.add_joint(name=f"box{i}_x", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0])
         body.add_joint(name=f"box{i}_z", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1])
-        body.add_joint(
-            name=f"box{i}_theta", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, -1, 0], ref=0.1
-        )
+        body.add_joint(name=f"box{i}_theta", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, -1, 0], ref=0.1)
         body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.025, 0.02, 0.03], density=500)
     model = spec.compile()
     assert model.nq == 5 + 9

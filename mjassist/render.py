@@ -1,0 +1,106 @@
+"""Offscreen rendering of scenes with overlays (sensed features) drawn into MuJoCo's scene."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from types import TracebackType
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from mjassist.errors import InvalidArgumentError
+from mjassist.features import SurfaceFeatures
+from mjassist.scene import Scene
+
+OVERLAY_Y_M = -0.03  # overlays sit just in front of the 4 cm deep props, toward the camera
+NORMAL_TICK_M = 0.012
+FLAT_CURVATURE = 20.0  # 1/m: below this a feature is drawn as flat (radius > 5 cm)
+
+
+def curvature_rgba(curvature: NDArray[np.float64]) -> NDArray[np.float32]:
+    """(n, 4) colours: green flat, red convex (corners, discs), blue concave."""
+    rgba = np.tile(np.array([0.1, 0.8, 0.2, 1.0], np.float32), (len(curvature), 1))
+    strength = np.clip((np.abs(curvature) - FLAT_CURVATURE) / 200.0, 0.0, 1.0)[:, None]
+    convex = np.array([0.95, 0.1, 0.1, 1.0], np.float32)
+    concave = np.array([0.1, 0.3, 0.95, 1.0], np.float32)
+    target = np.where((curvature > 0)[:, None], convex, concave)
+    return (1 - strength) * rgba + strength * target
+
+
+class SceneRenderer:
+    """Context-managed offscreen renderer of a scene from its ``front`` camera.
+
+    >>> with SceneRenderer(scene, width=640, height=480) as r:
+    ...     rgb = r.render(data, features=features)   # (480, 640, 3) uint8
+    """
+
+    def __init__(self, scene: Scene, *, width: int = 640, height: int = 480, camera: str = "front") -> None:
+        offw, offh = scene.model.vis.global_.offwidth, scene.model.vis.global_.offheight
+        if not (16 <= width <= offw and 16 <= height <= offh):
+            raise InvalidArgumentError(
+                f"frame {width}x{height} must be between 16x16 and the model's offscreen buffer {offw}x{offh}"
+            )
+        if mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
+            cams = [scene.model.camera(i).name for i in range(scene.model.ncam)]
+            raise InvalidArgumentError(f"no camera {camera!r}; the scene has {cams}")
+        self.scene, self.camera = scene, camera
+        self._renderer = mujoco.Renderer(scene.model, height=height, width=width, max_geom=20000)
+
+    def __enter__(self) -> SceneRenderer:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    def close(self) -> None:
+        self._renderer.close()
+
+    def _add(self, gtype: mujoco.mjtGeom, size, pos, rgba) -> mujoco.MjvGeom | None:
+        scn = self._renderer.scene
+        if scn.ngeom >= scn.maxgeom:
+            return None
+        geom = scn.geoms[scn.ngeom]
+        mujoco.mjv_initGeom(
+            geom,
+            gtype,
+            np.asarray(size, float),
+            np.asarray(pos, float),
+            np.eye(3).ravel(),
+            np.asarray(rgba, np.float32),
+        )
+        scn.ngeom += 1
+        return geom
+
+    def draw_features(self, features: SurfaceFeatures) -> None:
+        """Points as small spheres, outward normals as ticks, coloured by curvature."""
+        colours = curvature_rgba(features.curvature)
+        for p, n, rgba in zip(features.points, features.normals, colours, strict=True):
+            a = np.array([p[0], OVERLAY_Y_M, p[1]])
+            self._add(mujoco.mjtGeom.mjGEOM_SPHERE, [0.0015, 0, 0], a, rgba)
+            geom = self._add(mujoco.mjtGeom.mjGEOM_LINE, [1, 0, 0], a, rgba)
+            if geom is not None:
+                b = a + NORMAL_TICK_M * np.array([n[0], 0.0, n[1]])
+                mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_LINE, 2.0, a, b)
+
+    def render(self, data: mujoco.MjData, *, features: SurfaceFeatures | None = None) -> NDArray[np.uint8]:
+        """(height, width, 3) RGB frame of ``data`` with optional feature overlay."""
+        self._renderer.update_scene(data, camera=self.camera)
+        if features is not None:
+            self.draw_features(features)
+        return self._renderer.render()
+
+
+def save_png(path: str | Path, rgb: NDArray[np.uint8]) -> Path:
+    """Write an RGB frame to ``path`` (folders created)."""
+    import matplotlib.image
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    matplotlib.image.imsave(path, rgb)
+    return path

@@ -1,0 +1,95 @@
+"""The ``mjassist`` command: outputs read back, errors reported with exit code 2."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import matplotlib.image
+import numpy as np
+
+from mjassist.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_scene_command_writes_png_with_features_drawn(tmp_path, capsys) -> None:
+    out = tmp_path / "sub" / "scene.png"
+    assert (
+        main(
+            [
+                "scene",
+                "--seed",
+                "3",
+                "--objects",
+                "5",
+                "--out",
+                str(out),
+                "--width",
+                "320",
+                "--height",
+                "240",
+            ]
+        )
+        == 0
+    )
+    line = capsys.readouterr().out.strip()
+    assert re.fullmatch(
+        r"generated\(seed=3\): 5 objects \(.*\), settled in .* s; "
+        r"\d+ surface features on \d objects; wrote .*",
+        line,
+    )
+    img = matplotlib.image.imread(out)
+    assert img.shape[:2] == (240, 320)
+    # Feature overlay: green (flat) and red (corner) pixels that the bare scene does not have.
+    rgb = img[..., :3]
+    green = (rgb[..., 1] > 0.6) & (rgb[..., 0] < 0.3) & (rgb[..., 2] < 0.4)
+    assert green.sum() > 50
+
+
+def test_scene_command_takes_a_user_scene(tmp_path, capsys, user_scene_file) -> None:
+    out = tmp_path / "user.png"
+    assert (
+        main(
+            [
+                "scene",
+                "--scene",
+                str(user_scene_file),
+                "--out",
+                str(out),
+                "--width",
+                "320",
+                "--height",
+                "240",
+            ]
+        )
+        == 0
+    )
+    assert "3 objects (1 box, 1 disc, 1 polygon)" in capsys.readouterr().out
+    assert out.is_file()
+
+
+def test_bad_arguments_exit_2_with_a_message(tmp_path, capsys) -> None:
+    assert main(["scene", "--objects", "40", "--out", str(tmp_path / "x.png")]) == 2
+    assert "between 1 and 12" in capsys.readouterr().err
+    assert main(["scene", "--scene", str(tmp_path / "nope.xml")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_module_entry_point_prints_help() -> None:
+    done = subprocess.run(
+        [sys.executable, "-m", "mjassist", "--help"], capture_output=True, text=True, check=True
+    )
+    assert "scene" in done.stdout
+
+
+def test_ci_runs_exactly_the_readme_test_command() -> None:
+    readme = (ROOT / "README.md").read_text()
+    block = re.search(r"<!-- test-command -->\s*```(?:bash|sh)?\n(.*?)\n```", readme, re.S)
+    assert block, "README must mark its test command with <!-- test-command -->"
+    command = block.group(1).strip()
+    assert command in (ROOT / ".ci" / "run").read_text()
+    assert np.char.count(command, "pytest") >= 1
