@@ -64,6 +64,12 @@ def _points_in_body(model: mujoco.MjModel, data: mujoco.MjData, g: int, body: in
     return (world - data.xpos[body]) @ R_wb
 
 
+def body_pose(data: mujoco.MjData, body_id: int) -> NDArray[np.float64]:
+    """(3,) world pose (x, z, theta) of a body rotated only about y."""
+    R = data.xmat[body_id].reshape(3, 3)
+    return np.array([data.xpos[body_id][0], data.xpos[body_id][2], np.arctan2(R[2, 0], R[0, 0])])
+
+
 def _classify(model: mujoco.MjModel, geoms: NDArray[np.int64]) -> ShapeKind:
     if len(geoms) != 1:
         return ShapeKind.CUSTOM
@@ -104,8 +110,7 @@ def object_infos(
             size = np.array([np.max(np.linalg.norm(outline, axis=1))])
         else:
             size = (outline.max(0) - outline.min(0)) / 2.0
-        R = data.xmat[body].reshape(3, 3)
-        pose = np.array([data.xpos[body][0], data.xpos[body][2], np.arctan2(R[2, 0], R[0, 0])])
+        pose = body_pose(data, body)
         infos.append(
             ObjectInfo(
                 id=i,

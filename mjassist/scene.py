@@ -20,7 +20,7 @@ from mjassist.clutter import Placer, place_props
 from mjassist.errors import InvalidArgumentError, InvalidTypeError, SceneError, SceneFileError
 from mjassist.gripper import GripperIndex
 from mjassist.objects import ObjectInfo, add_prop, sample_prop
-from mjassist.outline import object_infos
+from mjassist.outline import body_pose, object_infos
 from mjassist.physics import check_rest_from_restart, settle
 from mjassist.resources import model_file
 from mjassist.user_scene import check_in_plane, load_user_objects
@@ -176,7 +176,7 @@ class Scene:
 
     def object_poses(self, data: mujoco.MjData) -> NDArray[np.float64]:
         """(n, 3) current world poses (x, z, theta) of the objects' bodies."""
-        return np.array([_body_pose(data, o.body_id) for o in self.objects]).reshape(-1, 3)
+        return np.array([body_pose(data, o.body_id) for o in self.objects]).reshape(-1, 3)
 
     def summary(self) -> str:
         kinds: dict[str, int] = {}
@@ -184,12 +184,6 @@ class Scene:
             kinds[o.shape.value] = kinds.get(o.shape.value, 0) + 1
         parts = ", ".join(f"{v} {k}" for k, v in sorted(kinds.items()))
         return f"{self.source}: {len(self.objects)} objects ({parts}), settled in {self.settle_time_s:.2f} s"
-
-
-def _body_pose(data: mujoco.MjData, body_id: int) -> NDArray[np.float64]:
-    R = data.xmat[body_id].reshape(3, 3)
-    p = data.xpos[body_id]
-    return np.array([p[0], p[2], np.arctan2(R[2, 0], R[0, 0])])
 
 
 def _subtree_geoms(model: mujoco.MjModel, root_body: int) -> NDArray[np.int64]:

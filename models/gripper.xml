@@ -34,8 +34,8 @@
     tests/test_gripper.py (60 g box, 7 N grip): 0.07 mm slip over the 10 cm lift, then creep of
     about 0.07 mm/s while held; with impratio 1 it is 1.2 mm, with a pyramidal cone and
     impratio 1 3.2 mm plus 1.5 mm/s.
-    noslip is off: noslip_iterations="3" removes the creep entirely but doubles the cost of a
-    step in an 8-object clutter scene (30 -> 64 us); turn it on for long holds if that matters.
+    noslip is left to the scene: scene.xml turns it on (it removes this creep and the creep of
+    stacked props, at about twice the cost of a step); the gripper alone does not need it.
   -->
   <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="10"/>
 

@@ -13,28 +13,12 @@ import numpy as np
 from mjassist.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
+SMALL = "--width 320 --height 240"
 
 
 def test_scene_command_writes_png_with_features_drawn(tmp_path, capsys) -> None:
     out = tmp_path / "sub" / "scene.png"
-    assert (
-        main(
-            [
-                "scene",
-                "--seed",
-                "3",
-                "--objects",
-                "5",
-                "--out",
-                str(out),
-                "--width",
-                "320",
-                "--height",
-                "240",
-            ]
-        )
-        == 0
-    )
+    assert main(f"scene --seed 3 --objects 5 --out {out} {SMALL}".split()) == 0
     line = capsys.readouterr().out.strip()
     assert re.fullmatch(
         r"generated\(seed=3\): 5 objects \(.*\), settled in .* s; "
@@ -51,22 +35,7 @@ def test_scene_command_writes_png_with_features_drawn(tmp_path, capsys) -> None:
 
 def test_scene_command_takes_a_user_scene(tmp_path, capsys, user_scene_file) -> None:
     out = tmp_path / "user.png"
-    assert (
-        main(
-            [
-                "scene",
-                "--scene",
-                str(user_scene_file),
-                "--out",
-                str(out),
-                "--width",
-                "320",
-                "--height",
-                "240",
-            ]
-        )
-        == 0
-    )
+    assert main(f"scene --scene {user_scene_file} --out {out} {SMALL}".split()) == 0
     assert "3 objects (1 box, 1 disc, 1 polygon)" in capsys.readouterr().out
     assert out.is_file()
 
