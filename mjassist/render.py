@@ -25,7 +25,7 @@ def curvature_rgba(curvature: NDArray[np.float64]) -> NDArray[np.float32]:
     convex = np.array([0.95, 0.1, 0.1, 1.0], np.float32)
     concave = np.array([0.1, 0.3, 0.95, 1.0], np.float32)
     target = np.where((curvature > 0)[:, None], convex, concave)
-    return (1 - strength) * rgba + strength * target
+    return ((1 - strength) * rgba + strength * target).astype(np.float32)
 
 
 class SceneRenderer:

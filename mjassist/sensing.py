@@ -102,11 +102,11 @@ def range_scan(
         pts.append(viewpoint + d[:, None] * vec[hit][:, [0, 2]])
         vp_idx.append(np.full(hit.sum(), v))
         gids.append(geom_id[hit].astype(np.int64))
-    geom_id = np.concatenate(gids)
+    hit_geoms: IntArray = np.concatenate(gids)
     return RangeScan(
         points=np.concatenate(pts),
         viewpoint=np.concatenate(vp_idx),
         viewpoints=vps,
-        geom_id=geom_id,
-        object_id=scene.geom_object[geom_id],
+        geom_id=hit_geoms,
+        object_id=scene.geom_object[hit_geoms],
     )
