@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from mjassist.errors import MjassistError
+from mjassist.scene import Scene
 
 log = logging.getLogger("mjassist")
 
@@ -30,8 +31,7 @@ def _add_scene_source(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def load_scene(args: argparse.Namespace):
-    from mjassist.scene import Scene
+def load_scene(args: argparse.Namespace) -> Scene:
 
     if args.scene is not None:
         return Scene.from_mjcf(args.scene)

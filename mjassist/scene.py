@@ -147,9 +147,11 @@ class Scene:
         key.qpos = data.qpos.tolist()
         key.qvel = data.qvel.tolist()
         key.ctrl = data.ctrl.tolist()
+        # Objects are top-level bodies, so a geom belongs to the object that is its body's root.
         geom_object = np.full(model.ngeom, -1, dtype=np.int64)
+        geom_root = model.body_rootid[model.geom_bodyid]
         for i, b in enumerate(body_ids):
-            geom_object[_subtree_geoms(model, b)] = i
+            geom_object[geom_root == b] = i
         objects = object_infos(model, data, names, body_ids, geom_object)
         return cls(
             model=model,
@@ -184,19 +186,6 @@ class Scene:
             kinds[o.shape.value] = kinds.get(o.shape.value, 0) + 1
         parts = ", ".join(f"{v} {k}" for k, v in sorted(kinds.items()))
         return f"{self.source}: {len(self.objects)} objects ({parts}), settled in {self.settle_time_s:.2f} s"
-
-
-def _subtree_geoms(model: mujoco.MjModel, root_body: int) -> NDArray[np.int64]:
-    bodies = [b for b in range(model.nbody) if _is_descendant(model, b, root_body)]
-    return np.flatnonzero(np.isin(model.geom_bodyid, bodies))
-
-
-def _is_descendant(model: mujoco.MjModel, body: int, root: int) -> bool:
-    while body > 0:
-        if body == root:
-            return True
-        body = int(model.body_parentid[body])
-    return False
 
 
 def _reset_home(model: mujoco.MjModel, data: mujoco.MjData) -> None:
