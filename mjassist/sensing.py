@@ -1,7 +1,7 @@
 """A simulated planar range scanner on MuJoCo ray casting, and surface features from its points.
 
 The scanner casts fans of rays in the plane y = 0 from viewpoints above and beside the scene
-(the ``scanner_*`` sites of ``scene.xml``) with ``mj_multiRay``, seeing only the objects' geom
+(the seven ``scanner_*`` sites of ``scene.xml``) with ``mj_multiRay``, seeing only the objects' geom
 group, so the gripper and the (known, segmented-out) floor are ignored.
 """
 
@@ -20,7 +20,15 @@ from mjassist.scene import Scene
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-VIEWPOINT_SITES = ("scanner_top", "scanner_left", "scanner_right")
+VIEWPOINT_SITES = (
+    "scanner_top",
+    "scanner_left",
+    "scanner_right",
+    "scanner_low_left",
+    "scanner_low_right",
+    "scanner_high_left",
+    "scanner_high_right",
+)
 WORKSPACE_X_M = (-0.36, 0.36)  # the region the fans are aimed at, world x and z, m
 WORKSPACE_Z_M = (0.0, 0.26)
 RAY_CUTOFF_M = 2.0

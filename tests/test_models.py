@@ -106,6 +106,10 @@ def test_scene_has_floor_camera_scanners_and_home_key() -> None:
         "scanner_top": [0.0, 0.0, 0.6],
         "scanner_left": [-0.45, 0.0, 0.3],
         "scanner_right": [0.45, 0.0, 0.3],
+        "scanner_low_left": [-0.5, 0.0, 0.12],
+        "scanner_low_right": [0.5, 0.0, 0.12],
+        "scanner_high_left": [-0.25, 0.0, 0.5],
+        "scanner_high_right": [0.25, 0.0, 0.5],
     }
     for name, pos in expected.items():
         np.testing.assert_allclose(data.site(name).xpos, pos)
