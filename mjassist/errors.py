@@ -29,3 +29,7 @@ class SceneFileError(SceneError, ValueError):
 
 class SimulationError(MjassistError):
     """The physics produced non-finite values or MuJoCo raised a warning mid-run."""
+
+
+class DataFileError(MjassistError, ValueError):
+    """A data file (demonstration, contact model) is missing, truncated, corrupt or of another kind."""

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from mjassist.clutter import Placer, place_props
 from mjassist.errors import InvalidArgumentError, InvalidTypeError, SceneError, SceneFileError
 from mjassist.gripper import GripperIndex
-from mjassist.objects import ObjectInfo, add_prop, sample_prop
+from mjassist.objects import ObjectInfo, PropSpec, add_prop, sample_prop
 from mjassist.outline import body_pose, object_infos
 from mjassist.physics import check_rest_from_restart, settle
 from mjassist.resources import model_file
@@ -100,26 +100,40 @@ class Scene:
         cls, rng: np.random.Generator, seed: int, n_objects: int, max_settle_time_s: float
     ) -> Scene:
         props = [sample_prop(rng, i) for i in range(n_objects)]
-        spec = base_spec()
-        names = [f"object_{i}" for i in range(n_objects)]
-        for prop, name in zip(props, names, strict=True):
-            add_prop(spec, prop, name)
-        model = spec.compile()
-        data = mujoco.MjData(model)
-        _reset_home(model, data)
-        qpos_adr = np.array(
-            [[model.joint(f"{n}_{s}").qposadr[0] for s in ("x", "z", "theta")] for n in names]
-        )
-        geoms = [np.flatnonzero(model.geom_bodyid == model.body(n).id) for n in names]
-        for i in range(n_objects):  # park every prop apart, far from the workspace
-            data.qpos[qpos_adr[i]] = [PARK_X_M + 0.5 * i, 1.0, 0.0]
-        placer = Placer(model, data, qpos_adr, geoms, model.geom("floor").id)
+        spec, model, data, names, placer = _build(props)
         place_props(rng, placer, props)
         scene = cls._finish(model, spec, data, names, seed, f"generated(seed={seed})", max_settle_time_s)
         strays = [o.name for o in scene.objects if abs(o.pose[0]) > MAX_ABS_X_M]
         if strays:
             raise SceneError(f"objects {strays} rolled out of the workspace (|x| > {MAX_ABS_X_M} m)")
         return scene
+
+    @classmethod
+    def from_props(
+        cls,
+        props: list[PropSpec],
+        placements: list[tuple[float, float]],
+        *,
+        source: str = "props",
+        max_settle_time_s: float = 5.0,
+    ) -> Scene:
+        """A scene of given props, each dropped in turn at its (x m, theta rad) placement onto
+        the floor or what lies below it, then settled (e.g. the demonstration's single box)."""
+        if len(props) != len(placements) or not 1 <= len(props) <= MAX_OBJECTS:
+            raise InvalidArgumentError(
+                f"need 1 to {MAX_OBJECTS} props and one (x, theta) placement each; "
+                f"got {len(props)} props and {len(placements)} placements"
+            )
+        spec, model, data, names, placer = _build(props)
+        for i, (x, theta) in enumerate(placements):
+            if not (np.isfinite(x) and np.isfinite(theta) and abs(x) <= MAX_ABS_X_M):
+                raise InvalidArgumentError(
+                    f"placement {i} must be finite with |x| <= {MAX_ABS_X_M} m; got ({x}, {theta})"
+                )
+            if placer.drop(i, float(x), float(theta)) is None:
+                raise SceneError(f"prop {i} overlaps another at its placement ({x}, {theta})")
+            placer.placed.append(i)
+        return cls._finish(model, spec, data, names, None, source, max_settle_time_s)
 
     @classmethod
     def from_mjcf(cls, path: str | Path, *, max_settle_time_s: float = 10.0) -> Scene:
@@ -186,6 +200,23 @@ class Scene:
             kinds[o.shape.value] = kinds.get(o.shape.value, 0) + 1
         parts = ", ".join(f"{v} {k}" for k, v in sorted(kinds.items()))
         return f"{self.source}: {len(self.objects)} objects ({parts}), settled in {self.settle_time_s:.2f} s"
+
+
+def _build(props: list[PropSpec]) -> tuple[mujoco.MjSpec, mujoco.MjModel, mujoco.MjData, list[str], Placer]:
+    """Compile the base scene with ``props`` added, every prop parked apart far from the
+    workspace, and a Placer ready to drop them one by one."""
+    spec = base_spec()
+    names = [f"object_{i}" for i in range(len(props))]
+    for prop, name in zip(props, names, strict=True):
+        add_prop(spec, prop, name)
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    _reset_home(model, data)
+    qpos_adr = np.array([[model.joint(f"{n}_{s}").qposadr[0] for s in ("x", "z", "theta")] for n in names])
+    geoms = [np.flatnonzero(model.geom_bodyid == model.body(n).id) for n in names]
+    for i in range(len(props)):
+        data.qpos[qpos_adr[i]] = [PARK_X_M + 0.5 * i, 1.0, 0.0]
+    return spec, model, data, names, Placer(model, data, qpos_adr, geoms, model.geom("floor").id)
 
 
 def _reset_home(model: mujoco.MjModel, data: mujoco.MjData) -> None:

@@ -1,0 +1,209 @@
+"""The one demonstrated grasp the contact model learns from: a pinch on a rectangular block.
+
+A demonstration is recorded in physics (``record_pinch``): a single box is dropped on the floor,
+the open gripper comes down over it, closes, and lifts it a little to prove the hold; what is
+kept is the box and the two fingertip (link) poses at the moment of the grasp, the links also in
+the box's frame so the grasp can be re-attached to the box wherever a rebuilt scene settles it.
+The shipped demonstrations live in ``models/demos/<name>.npz`` (``tools/record_demo.py``).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from mjassist import se2
+from mjassist.datafile import load_npz, save_npz
+from mjassist.errors import DataFileError, InvalidArgumentError, SimulationError
+from mjassist.grasps import FINGERTIP_RADIUS_M, MIN_APERTURE_M, fingertip_centres
+from mjassist.objects import PALETTE, PropSpec, ShapeKind, box_outline
+from mjassist.physics import check_health
+from mjassist.resources import models_dir
+from mjassist.scene import Scene
+
+log = logging.getLogger(__name__)
+
+FloatArray = NDArray[np.float64]
+
+DEMO_KIND = "mjassist-demonstration"
+DEMO_VERSION = 1
+DEMO_DIR = "demos"
+
+DEMO_BOX_HALF_SIZE_M = (0.025, 0.035)  # 5 cm wide, 7 cm tall: a block between the fingers
+DEMO_GRASP_HEIGHT = 0.6  # the pinch's height as a fraction of the box's height from the floor
+APPROACH_SPEED_M_S = 0.2
+LIFT_M = 0.03
+
+
+@dataclass(frozen=True)
+class Demonstration:
+    """A recorded pinch. ``box_half_size_m`` (2,) half width and half height; ``box_pose`` (3,)
+    and ``tcp_pose`` (3,) world (x, z, theta) at the grasp; ``aperture_m`` fingertip-centre
+    distance there; ``link_poses`` (2, 3) left and right fingertip poses in the world (centre,
+    theta of the hand); ``link_poses_in_box`` (2, 3) the same in the box's frame; ``lift_m`` how
+    far the box rose with the hand when the hold was tested."""
+
+    name: str
+    box_half_size_m: FloatArray
+    box_pose: FloatArray
+    tcp_pose: FloatArray
+    aperture_m: float
+    link_poses: FloatArray
+    link_poses_in_box: FloatArray
+    lift_m: float
+
+    def box_prop(self) -> PropSpec:
+        w, h = (float(v) for v in self.box_half_size_m)
+        return PropSpec(ShapeKind.BOX, np.array([w, h]), box_outline(w, h), PALETTE[0].copy())
+
+    def scene(self) -> Scene:
+        """The demonstration's scene rebuilt: the box alone on the floor, settled."""
+        return Scene.from_props(
+            [self.box_prop()],
+            [(float(self.box_pose[0]), float(self.box_pose[2]))],
+            source=f"demo:{self.name}",
+        )
+
+    def link_poses_on(self, box_pose: FloatArray) -> FloatArray:
+        """(2, 3) the demonstrated link poses re-attached to a box at world ``box_pose`` (3,)."""
+        return se2.compose(np.asarray(box_pose, float), self.link_poses_in_box)
+
+    def save(self, path: str | Path) -> Path:
+        return save_npz(
+            path,
+            DEMO_KIND,
+            DEMO_VERSION,
+            {
+                "name": self.name,
+                "box_half_size_m": self.box_half_size_m,
+                "box_pose": self.box_pose,
+                "tcp_pose": self.tcp_pose,
+                "aperture_m": self.aperture_m,
+                "link_poses": self.link_poses,
+                "link_poses_in_box": self.link_poses_in_box,
+                "lift_m": self.lift_m,
+                "mujoco_version": mujoco.__version__,
+            },
+        )
+
+    @classmethod
+    def load(cls, path: str | Path) -> Demonstration:
+        shapes = {
+            "name": (),
+            "box_half_size_m": (2,),
+            "box_pose": (3,),
+            "tcp_pose": (3,),
+            "aperture_m": (),
+            "link_poses": (2, 3),
+            "link_poses_in_box": (2, 3),
+            "lift_m": (),
+        }
+        a = load_npz(path, DEMO_KIND, DEMO_VERSION, shapes)
+        if np.any(a["box_half_size_m"] <= 0):
+            raise DataFileError(f"{path}: box half sizes must be positive; got {a['box_half_size_m']}")
+        return cls(
+            name=str(a["name"]),
+            box_half_size_m=a["box_half_size_m"].astype(float),
+            box_pose=a["box_pose"].astype(float),
+            tcp_pose=a["tcp_pose"].astype(float),
+            aperture_m=float(a["aperture_m"]),
+            link_poses=a["link_poses"].astype(float),
+            link_poses_in_box=a["link_poses_in_box"].astype(float),
+            lift_m=float(a["lift_m"]),
+        )
+
+
+def available_demos() -> list[str]:
+    """Names of the shipped demonstrations."""
+    folder = models_dir() / DEMO_DIR
+    return sorted(p.stem for p in folder.glob("*.npz")) if folder.is_dir() else []
+
+
+def load_demo(name: str) -> Demonstration:
+    """A shipped demonstration by name (``available_demos()`` lists them), e.g. ``"pinch"``."""
+    names = available_demos()
+    if name not in names:
+        raise InvalidArgumentError(f"no shipped demonstration {name!r}; available: {names}")
+    return Demonstration.load(models_dir() / DEMO_DIR / f"{name}.npz")
+
+
+def _step_until(model, data, done, max_time_s: float) -> bool:
+    t_end = data.time + max_time_s
+    while data.time < t_end:
+        mujoco.mj_step(model, data)
+        if done():
+            return True
+    check_health(model, data)
+    return False
+
+
+def record_pinch(
+    *,
+    box_half_size_m: tuple[float, float] = DEMO_BOX_HALF_SIZE_M,
+    grasp_height: float = DEMO_GRASP_HEIGHT,
+    name: str = "pinch",
+) -> Demonstration:
+    """Record a top-down pinch in physics: drop a box at x = 0, bring the open hand down over it
+    until the TCP is at ``grasp_height`` of the box's height, close, then lift ``LIFT_M``.
+
+    Raises SimulationError if the box does not rise with both fingertips on it."""
+    w, h = box_half_size_m
+    if not (0.008 <= w <= 0.045 and 0.008 <= h <= 0.06 and 0.2 <= grasp_height <= 0.9):
+        raise InvalidArgumentError(
+            f"box half size must be in [0.008, 0.045] x [0.008, 0.06] m and grasp_height in [0.2, 0.9]; "
+            f"got {box_half_size_m}, {grasp_height}"
+        )
+    prop = PropSpec(ShapeKind.BOX, np.array([w, h]), box_outline(w, h), PALETTE[0].copy())
+    scene = Scene.from_props([prop], [(0.0, 0.0)], source=f"demo:{name}")
+    model, data, grip = scene.model, scene.new_data(), scene.gripper
+    box = scene.objects[0]
+    box_bottom = box.pose[1] - h
+    target_z = box_bottom + 2.0 * h * grasp_height
+    aperture_open = 2.0 * w + 2.0 * FINGERTIP_RADIUS_M + 0.02
+    grip.set_pose(data, np.array([box.pose[0], box_bottom + 2 * h + 0.03, 0.0]), aperture_open)
+    mujoco.mj_forward(model, data)
+    _, vz, _, ap = grip.actuator_ids
+    data.ctrl[vz] = -APPROACH_SPEED_M_S
+    if not _step_until(model, data, lambda: data.qpos[grip.qpos_adr[1]] <= target_z, 1.0):
+        raise SimulationError("the hand did not come down to the demonstrated grasp height")
+    data.ctrl[vz] = 0.0
+    data.ctrl[ap] = MIN_APERTURE_M
+    tips = [model.geom(n).id for n in ("fingertip_left", "fingertip_right")]
+    box_geoms = set(box.geom_ids)
+
+    def touching() -> list[bool]:
+        pairs = {(int(c.geom1), int(c.geom2)) for c in data.contact[: data.ncon]}
+        return [any((t, g) in pairs or (g, t) in pairs for g in box_geoms) for t in tips]
+
+    # Close, then let the grip settle: the fingers stop once they press the box.
+    _step_until(model, data, lambda: False, 0.25)
+    if not all(touching()):
+        raise SimulationError(f"the closed fingertips do not both touch the box (touching: {touching()})")
+    tcp = grip.tcp_pose(data)
+    aperture = grip.aperture(data)
+    box_pose = scene.object_poses(data)[0]
+    link_poses = np.concatenate([fingertip_centres(tcp, aperture), np.full((2, 1), tcp[2])], -1)
+    z_before = box_pose[1]
+    data.ctrl[vz] = APPROACH_SPEED_M_S
+    _step_until(model, data, lambda: data.qpos[grip.qpos_adr[1]] >= tcp[1] + LIFT_M, 1.0)
+    data.ctrl[vz] = 0.0
+    _step_until(model, data, lambda: False, 0.1)
+    lift = float(scene.object_poses(data)[0][1] - z_before)
+    if not (all(touching()) and lift > 0.8 * LIFT_M):
+        raise SimulationError(f"the demonstrated pinch did not hold: box rose {lift * 1e3:.1f} mm")
+    log.info("recorded %s: aperture %.4f m, lift %.1f mm", name, aperture, lift * 1e3)
+    return Demonstration(
+        name=name,
+        box_half_size_m=np.array([w, h]),
+        box_pose=box_pose,
+        tcp_pose=tcp,
+        aperture_m=aperture,
+        link_poses=link_poses,
+        link_poses_in_box=se2.between(box_pose, link_poses),
+        lift_m=lift,
+    )

@@ -1,0 +1,86 @@
+"""The query density M^Li(l) of one finger link on a novel scene (the paper's section II-B).
+
+Each kernel is drawn by picking a scene feature v_i (uniformly), then a contact j of the link's
+model with probability proportional to w_j N(r_i | r_j, sigma_r) (how well the feature's
+curvature matches the contact's), and composing the link pose l = v_i o z_j. The kernel's weight
+is that feature's total match, sum_j w_j N(r_i | r_j, sigma_r), so features whose curvature no
+contact resembles (corners, for a pinch learnt on flat faces) contribute almost nothing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mjassist import se2
+from mjassist.contact_model import LinkContacts
+from mjassist.errors import InvalidArgumentError, InvalidTypeError
+from mjassist.features import SurfaceFeatures
+from mjassist.kde import DEFAULT_SIGMA_P_M, DEFAULT_SIGMA_THETA_RAD, PoseKDE, curvature_bandwidth
+
+FloatArray = NDArray[np.float64]
+
+DEFAULT_KERNELS = 3000
+# The curvature descriptor tells flat faces (|r| < ~2/m), discs (30-70/m) and corners (> 100/m)
+# apart; a bandwidth below ~20/m would make a pinch learnt on flat faces blind to every disc.
+SIGMA_R_FLOOR = 20.0
+
+
+@dataclass(frozen=True)
+class QueryDensity:
+    """M^Li(l) on one scene: a PoseKDE over the link's world pose (x, z, theta). ``mean_match``
+    is the kernels' mean curvature match sum_j w_j exp(-(r_i - r_j)^2 / (2 sigma_r^2)) in [0, 1]:
+    how much the scene's surfaces resemble the demonstrated contacts."""
+
+    kde: PoseKDE
+    sigma_r: float
+    mean_match: float
+
+    @classmethod
+    def build(
+        cls,
+        link: LinkContacts,
+        features: SurfaceFeatures,
+        rng: np.random.Generator,
+        *,
+        n_kernels: int = DEFAULT_KERNELS,
+        sigma_p_m: float = DEFAULT_SIGMA_P_M,
+        sigma_theta_rad: float = DEFAULT_SIGMA_THETA_RAD,
+        sigma_r: float | None = None,
+    ) -> QueryDensity:
+        """``sigma_r`` (1/m) defaults to the contacts' own curvature spread, at least
+        ``SIGMA_R_FLOOR``."""
+        if not isinstance(rng, np.random.Generator):
+            raise InvalidTypeError(f"rng must be a numpy Generator; got {type(rng).__name__}")
+        if not 1 <= n_kernels <= 100_000:
+            raise InvalidArgumentError(f"n_kernels must be in [1, 100000]; got {n_kernels}")
+        if len(features) == 0:
+            raise InvalidArgumentError("the scene has no surface features to build a query density on")
+        if sigma_r is None:
+            sigma_r = curvature_bandwidth(link.curvature, link.weights, floor=SIGMA_R_FLOOR)
+        # match[i, j] = w_j N(r_i | r_j, sigma_r), up to a constant that cancels.
+        dr = features.curvature[:, None] - link.curvature[None, :]
+        match = link.weights[None, :] * np.exp(-0.5 * (dr / sigma_r) ** 2)
+        total = match.sum(1)
+        i = rng.integers(len(features), size=n_kernels)
+        cdf = np.cumsum(match[i], axis=1)
+        u = rng.random(n_kernels) * cdf[:, -1]
+        j = np.minimum((cdf < u[:, None]).sum(1), len(link) - 1)
+        centres = se2.compose(features.poses[i], link.link_in_feature[j])
+        weights = total[i]
+        if not weights.sum() > 0.0:
+            raise InvalidArgumentError(
+                "no scene feature's curvature resembles any of the link's contacts (all weights 0)"
+            )
+        kde = PoseKDE(centres, weights, sigma_p_m=sigma_p_m, sigma_theta_rad=sigma_theta_rad)
+        return cls(kde, float(sigma_r), float(weights.mean()))
+
+    def log_density(self, link_poses: FloatArray) -> FloatArray:
+        """(m,) log M^Li at link poses (m, 3); -inf beyond every kernel's cut-off."""
+        return self.kde.log_density(link_poses)
+
+    def sample(self, rng: np.random.Generator, n: int) -> FloatArray:
+        """(n, 3) link poses drawn from M^Li."""
+        return self.kde.sample(rng, n).poses
