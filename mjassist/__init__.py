@@ -9,7 +9,11 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from mjassist import se2
+from mjassist.antipodal import antipodal_grasps
+from mjassist.contact_model import ContactModel, LinkContacts
+from mjassist.demo import Demonstration, available_demos, load_demo
 from mjassist.errors import (
+    DataFileError,
     InvalidArgumentError,
     InvalidTypeError,
     MjassistError,
@@ -18,20 +22,37 @@ from mjassist.errors import (
     SimulationError,
 )
 from mjassist.features import SurfaceFeatures, estimate_features, scan
+from mjassist.generate import generate_grasps
+from mjassist.grasps import CollisionChecker, GraspCandidate, Method, Outcome, Verification
 from mjassist.gripper import GripperIndex
+from mjassist.kde import PoseKDE
 from mjassist.objects import ObjectInfo, ShapeKind
+from mjassist.query import QueryDensity
 from mjassist.scene import MAX_OBJECTS, Scene
+from mjassist.select import GraspSet
 from mjassist.sensing import RangeScan, range_scan
+from mjassist.verify import verify_grasp, verify_grasps
 
 __version__ = "0.1.0"
 
 __all__ = [
     "MAX_OBJECTS",
+    "CollisionChecker",
+    "ContactModel",
+    "DataFileError",
+    "Demonstration",
+    "GraspCandidate",
+    "GraspSet",
     "GripperIndex",
     "InvalidArgumentError",
     "InvalidTypeError",
+    "LinkContacts",
+    "Method",
     "MjassistError",
     "ObjectInfo",
+    "Outcome",
+    "PoseKDE",
+    "QueryDensity",
     "RangeScan",
     "Scene",
     "SceneError",
@@ -39,9 +60,16 @@ __all__ = [
     "ShapeKind",
     "SimulationError",
     "SurfaceFeatures",
+    "Verification",
     "__version__",
+    "antipodal_grasps",
+    "available_demos",
     "estimate_features",
+    "generate_grasps",
+    "load_demo",
     "range_scan",
     "scan",
     "se2",
+    "verify_grasp",
+    "verify_grasps",
 ]
