@@ -1,7 +1,10 @@
-"""Offscreen rendering of scenes with overlays (sensed features) drawn into MuJoCo's scene."""
+"""Offscreen rendering of scenes with overlays (sensed features, grasp candidates) drawn into
+MuJoCo's scene."""
 
 from __future__ import annotations
 
+import itertools
+from collections.abc import Sequence
 from pathlib import Path
 from types import TracebackType
 
@@ -9,12 +12,17 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from mjassist import se2
 from mjassist.errors import InvalidArgumentError
 from mjassist.features import SurfaceFeatures
+from mjassist.grasps import FINGERTIP_RADIUS_M, GraspCandidate
 from mjassist.scene import Scene
 
 OVERLAY_Y_M = -0.03  # overlays sit just in front of the 4 cm deep props, toward the camera
 NORMAL_TICK_M = 0.012
+PALM_HALF_WIDTH_M = 0.06  # gripper.xml: palm half-size x, its underside height above the TCP ...
+PALM_BOTTOM_M = 0.065
+PALM_THICKNESS_M = 0.02  # ... and its full thickness
 FLAT_CURVATURE = 20.0  # 1/m: below this a feature is drawn as flat (radius > 5 cm)
 
 
@@ -88,12 +96,69 @@ class SceneRenderer:
                 b = a + NORMAL_TICK_M * np.array([n[0], 0.0, n[1]])
                 mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_LINE, 2.0, a, b)
 
-    def render(self, data: mujoco.MjData, *, features: SurfaceFeatures | None = None) -> NDArray[np.uint8]:
-        """(height, width, 3) RGB frame of ``data`` with optional feature overlay."""
+    def _polyline(self, points_xz: NDArray[np.float64], rgba, width: float = 2.0) -> None:
+        for a, b in itertools.pairwise(points_xz):
+            geom = self._add(mujoco.mjtGeom.mjGEOM_LINE, [1, 0, 0], [a[0], OVERLAY_Y_M, a[1]], rgba)
+            if geom is not None:
+                mujoco.mjv_connector(
+                    geom,
+                    mujoco.mjtGeom.mjGEOM_LINE,
+                    width,
+                    np.array([a[0], OVERLAY_Y_M, a[1]]),
+                    np.array([b[0], OVERLAY_Y_M, b[1]]),
+                )
+
+    def draw_grasps(self, grasps: Sequence[GraspCandidate]) -> None:
+        """Each candidate as the outline of the open gripper at its grasp pose (palm, fingers,
+        fingertips), best drawn last so it stays on top, coloured by ``grasp_rgba``."""
+        n = len(grasps)
+        for rank in reversed(range(n)):
+            c = grasps[rank]
+            for outline in gripper_outline(c.pose, c.open_aperture_m):
+                self._polyline(outline, grasp_rgba(c, rank, n), width=3.0 if rank == 0 else 1.5)
+
+    def render(
+        self,
+        data: mujoco.MjData,
+        *,
+        features: SurfaceFeatures | None = None,
+        grasps: Sequence[GraspCandidate] | None = None,
+    ) -> NDArray[np.uint8]:
+        """(height, width, 3) RGB frame of ``data`` with optional feature and grasp overlays."""
         self._renderer.update_scene(data, camera=self.camera)
         if features is not None:
             self.draw_features(features)
+        if grasps is not None:
+            self.draw_grasps(grasps)
         return self._renderer.render()
+
+
+def gripper_outline(pose: NDArray[np.float64], aperture_m: float) -> list[NDArray[np.float64]]:
+    """Polylines (k, 2) in world (x, z) of the gripper drawn at TCP ``pose`` (3,): the palm's
+    rectangle, the two finger rods and the fingertip circles (dimensions of gripper.xml)."""
+    w, z0, z1 = PALM_HALF_WIDTH_M, PALM_BOTTOM_M, PALM_BOTTOM_M + PALM_THICKNESS_M
+    half = aperture_m / 2.0
+    a = np.linspace(0.0, 2.0 * np.pi, 17)
+    circle = FINGERTIP_RADIUS_M * np.stack([np.cos(a), np.sin(a)], -1)
+    local = [
+        np.array([[-w, z0], [w, z0], [w, z1], [-w, z1], [-w, z0]]),
+        np.array([[-half, FINGERTIP_RADIUS_M], [-half, z0]]),
+        np.array([[half, FINGERTIP_RADIUS_M], [half, z0]]),
+        circle + np.array([-half, 0.0]),
+        circle + np.array([half, 0.0]),
+    ]
+    return [se2.transform_points(pose, p) for p in local]
+
+
+def grasp_rgba(candidate: GraspCandidate, rank: int, n: int) -> NDArray[np.float32]:
+    """Overlay colour of a candidate: hue by verification (green verified, red failed), darker
+    with rank; unverified ones by rank alone, yellow (best) to purple."""
+    t = rank / max(1, n - 1)
+    v = candidate.verification
+    if v is not None:
+        rgb = np.array([0.1, 0.85, 0.2] if v.ok else [0.9, 0.15, 0.1]) * (1.0 - 0.5 * t)
+        return np.append(rgb, 1.0).astype(np.float32)
+    return np.array([1.0 - 0.5 * t, 0.85 - 0.75 * t, 0.1 + 0.6 * t, 1.0 - 0.4 * t], np.float32)
 
 
 def save_png(path: str | Path, rgb: NDArray[np.uint8]) -> Path:

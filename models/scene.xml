@@ -46,6 +46,9 @@
       workspace (x in [-0.3, 0.3]) and the gripper's home (z = 0.3) are in view.
     -->
     <camera name="front" pos="0 -0.8 0.17" xyaxes="1 0 0 0 0 1" fovy="40"/>
+    <!-- Closer and lower: the clutter only (x in [-0.29, 0.29], z in [-0.12, 0.32] m at 4:3),
+         for figures of what was sensed and generated. -->
+    <camera name="workspace" pos="0 -0.6 0.1" xyaxes="1 0 0 0 0 1" fovy="40"/>
     <!--
       The range scanner's viewpoints (group 4: hidden unless asked for): one overhead, two high
       to the sides and two low to the sides, so that both side faces of an object that stands

@@ -62,3 +62,50 @@ def test_ci_runs_exactly_the_readme_test_command() -> None:
     command = block.group(1).strip()
     assert command in (ROOT / ".ci" / "run").read_text()
     assert np.char.count(command, "pytest") >= 1
+
+
+def test_grasps_command_writes_candidates_json_and_png(tmp_path, capsys) -> None:
+    import json
+
+    out = tmp_path / "g"
+    assert main(f"grasps --seed 3 --objects 5 --out {out} {SMALL}".split()) == 0
+    assert "kde candidates" in capsys.readouterr().out
+    report = json.loads((out / "candidates.json").read_text())
+    assert report["method"] == "kde" and report["demo"] == "pinch"
+    assert report["scene"]["source"] == "generated(seed=3)" and len(report["scene"]["objects"]) == 5
+    cands = report["candidates"]
+    assert len(cands) == report["n_candidates"] >= 1
+    assert [c["rank"] for c in cands] == list(range(len(cands)))
+    for c in cands:
+        assert len(c["pose"]) == 3 and 0.018 <= c["aperture_m"] <= 0.12
+        assert c["verification"]["outcome"] in {
+            "verified",
+            "collision_on_approach",
+            "no_contact",
+            "slipped",
+            "unstable",
+        }
+    assert report["n_verified"] == sum(c["verification"]["outcome"] == "verified" for c in cands)
+    img = matplotlib.image.imread(out / "candidates.png")
+    assert img.shape[:2] == (240, 320)
+    # Verified candidates are drawn in green, which the bare scene does not contain.
+    rgb = img[..., :3]
+    green = (rgb[..., 1] > 0.5) & (rgb[..., 0] < 0.3) & (rgb[..., 2] < 0.35)
+    assert green.sum() > 20
+
+
+def test_grasps_command_baseline_without_verification(tmp_path) -> None:
+    import json
+
+    out = tmp_path / "a"
+    args = f"grasps --seed 3 --objects 5 --method antipodal --no-verify --out {out} {SMALL}"
+    assert main(args.split()) == 0
+    report = json.loads((out / "candidates.json").read_text())
+    assert report["method"] == "antipodal" and report["demo"] is None
+    assert all(c["verification"] is None for c in report["candidates"])
+
+
+def test_grasps_command_rejects_unknown_demo(tmp_path, capsys) -> None:
+    assert main(["grasps", "--demo", "power", "--out", str(tmp_path / "x")]) == 2
+    assert "available: ['pinch']" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
