@@ -10,6 +10,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from mjassist import se2
 from mjassist.antipodal import antipodal_grasps
+from mjassist.assist import Assistant, Command, Mode, StepInfo, UserInput
 from mjassist.contact_model import ContactModel, LinkContacts
 from mjassist.demo import Demonstration, available_demos, load_demo
 from mjassist.errors import (
@@ -25,30 +26,44 @@ from mjassist.features import SurfaceFeatures, estimate_features, scan
 from mjassist.generate import generate_grasps
 from mjassist.grasps import CollisionChecker, GraspCandidate, Method, Outcome, Verification
 from mjassist.gripper import GripperIndex
+from mjassist.intent import IntentEstimate, IntentEstimator, IntentMode, SelectionCost
 from mjassist.kde import PoseKDE
+from mjassist.lqr import PAPER_SCHEDULE, CostSchedule, GainTable, solve_gains
 from mjassist.objects import ObjectInfo, ShapeKind
+from mjassist.plan import AssistancePlan, plan_assistance
 from mjassist.query import QueryDensity
 from mjassist.scene import MAX_OBJECTS, Scene
 from mjassist.select import GraspSet
 from mjassist.sensing import RangeScan, range_scan
+from mjassist.trajectory import TrajectoryBank, plan_trajectories
 from mjassist.verify import verify_grasp, verify_grasps
 
 __version__ = "0.1.0"
 
 __all__ = [
     "MAX_OBJECTS",
+    "PAPER_SCHEDULE",
+    "AssistancePlan",
+    "Assistant",
     "CollisionChecker",
+    "Command",
     "ContactModel",
+    "CostSchedule",
     "DataFileError",
     "Demonstration",
+    "GainTable",
     "GraspCandidate",
     "GraspSet",
     "GripperIndex",
+    "IntentEstimate",
+    "IntentEstimator",
+    "IntentMode",
     "InvalidArgumentError",
     "InvalidTypeError",
     "LinkContacts",
     "Method",
     "MjassistError",
+    "Mode",
     "ObjectInfo",
     "Outcome",
     "PoseKDE",
@@ -57,9 +72,13 @@ __all__ = [
     "Scene",
     "SceneError",
     "SceneFileError",
+    "SelectionCost",
     "ShapeKind",
     "SimulationError",
+    "StepInfo",
     "SurfaceFeatures",
+    "TrajectoryBank",
+    "UserInput",
     "Verification",
     "__version__",
     "antipodal_grasps",
@@ -67,9 +86,12 @@ __all__ = [
     "estimate_features",
     "generate_grasps",
     "load_demo",
+    "plan_assistance",
+    "plan_trajectories",
     "range_scan",
     "scan",
     "se2",
+    "solve_gains",
     "verify_grasp",
     "verify_grasps",
 ]

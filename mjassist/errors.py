@@ -33,3 +33,7 @@ class SimulationError(MjassistError):
 
 class DataFileError(MjassistError, ValueError):
     """A data file (demonstration, contact model) is missing, truncated, corrupt or of another kind."""
+
+
+class NumericalError(MjassistError):
+    """A computation produced non-finite or unstable numbers (for example LQR gains)."""
