@@ -14,7 +14,8 @@ scaled by the assistance weight: ``pull`` times a Gaussian basin in the distance
 trajectory, exactly 0 beyond three basin widths, so a user who leaves is let go and another
 candidate can take over (the paper's recovery). The system sets theta (rate-limited) and the
 aperture from the selected trajectory, and closes once the grasp pose is reached within
-tolerance, theta is aligned and the user has released the keys.
+tolerance, theta is aligned and the user has released the keys: the feedback then homes the
+hand onto the grasp (for at most ``settle_s``) and the fingers close within ``close_precision_m``.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ FloatArray = NDArray[np.float64]
 
 MAX_SPEED_M_S = 0.5  # the vx, vz servos' range
 BASIN_CUTOFF = 3.0  # basin widths beyond which the weight is exactly 0
+HOME_GAIN_PER_S = 8.0  # homing onto the grasp once the keys are released: 5 mm -> 1.5 mm in 0.15 s
 
 
 class Mode(StrEnum):
@@ -124,6 +126,8 @@ class Assistant:
         basin_m: float = 0.03,
         theta_rate_rad_s: float = 2.0,
         close_tolerance_m: float = 0.005,
+        close_precision_m: float = 0.0015,
+        settle_s: float = 0.3,
         close_tolerance_rad: float = np.deg2rad(5.0),
         blend_margin: float = 0.3,
         **intent_options: Any,
@@ -143,6 +147,8 @@ class Assistant:
             ("basin_m", basin_m),
             ("theta_rate_rad_s", theta_rate_rad_s),
             ("close_tolerance_m", close_tolerance_m),
+            ("close_precision_m", close_precision_m),
+            ("settle_s", settle_s),
             ("close_tolerance_rad", close_tolerance_rad),
         ):
             if not (np.isfinite(v) and v > 0.0):
@@ -150,6 +156,7 @@ class Assistant:
         self.bank, self.dt_s = bank, bank.dt_s
         self.gains = gains if gains is not None else solve_gains(schedule, bank.dt_s, bank.states.shape[1])
         self.pull, self.basin_m, self.theta_rate = pull, basin_m, theta_rate_rad_s
+        self.close_precision_m, self.settle_s = close_precision_m, settle_s
         self.close_tol_m, self.close_tol_rad, self.blend_margin = (
             close_tolerance_m,
             close_tolerance_rad,
@@ -171,6 +178,7 @@ class Assistant:
         self._theta = float(pose[2])
         self._aperture = float(np.clip(aperture_m, MIN_APERTURE_M, MAX_APERTURE_M))
         self._closing = False
+        self._settling = 0
         self._weight = 0.0
         self._selected = -1
         self._first = True
@@ -232,8 +240,18 @@ class Assistant:
             self._turn_toward(float(self.bank.states[sel, est.phase[sel], 2]))
             self._aperture = float(self.bank.apertures[sel, est.phase[sel]])
         if not self._closing and self._at_grasp(pose, sel, est.steps_to_go[sel], user):
-            self._closing = True
-            events.append("close")
+            # Keys released at the grasp: the feedback homes the hand onto the grasp pose for up
+            # to ``settle_s``, and the fingers close once it is within ``close_precision_m``.
+            self._settling += 1
+            offset = pose[:2] - self.bank.grasps[sel].pose[:2]
+            d = float(np.hypot(*offset))
+            if d <= self.close_precision_m or self._settling * self.dt_s >= self.settle_s or self.pull == 0.0:
+                self._closing = True
+                events.append("close")
+            else:  # the trajectory's own gain (~1 /s) would take a second for the last millimetres
+                velocity = -min(self.pull, 1.0) * HOME_GAIN_PER_S * offset
+        else:
+            self._settling = 0
         if self._closing:
             velocity = user.velocity  # closed: the hand is the user's again (to lift)
         info = StepInfo(self.mode, sel, est.costs, est.belief, est.phase, weight, tuple(events))
