@@ -29,14 +29,31 @@ from mjassist.gripper import GripperIndex
 from mjassist.intent import IntentEstimate, IntentEstimator, IntentMode, SelectionCost
 from mjassist.kde import PoseKDE
 from mjassist.lqr import PAPER_SCHEDULE, CostSchedule, GainTable, solve_gains
+from mjassist.metrics import TrialMetrics, metrics
 from mjassist.objects import ObjectInfo, ShapeKind
+from mjassist.operators import (
+    GoalSwitchingOperator,
+    KeyInput,
+    LaggyPilot,
+    NoisyPilot,
+    Observation,
+    Operator,
+    ParticipantParams,
+    ScriptedOperator,
+    SimulatedParticipant,
+)
 from mjassist.plan import AssistancePlan, plan_assistance
 from mjassist.query import QueryDensity
+from mjassist.recording import TrialRecording, record_trial
 from mjassist.scene import MAX_OBJECTS, Scene
 from mjassist.select import GraspSet
 from mjassist.sensing import RangeScan, range_scan
+from mjassist.study import StudyConfig, run_study
 from mjassist.trajectory import TrajectoryBank, plan_trajectories
+from mjassist.trial import TrialSetup, run_trial
+from mjassist.trial_log import Event, TrialLog
 from mjassist.verify import verify_grasp, verify_grasps
+from mjassist.video import TrialRenderer, render_trial, trial_frames
 
 __version__ = "0.1.0"
 
@@ -51,7 +68,9 @@ __all__ = [
     "CostSchedule",
     "DataFileError",
     "Demonstration",
+    "Event",
     "GainTable",
+    "GoalSwitchingOperator",
     "GraspCandidate",
     "GraspSet",
     "GripperIndex",
@@ -60,24 +79,38 @@ __all__ = [
     "IntentMode",
     "InvalidArgumentError",
     "InvalidTypeError",
+    "KeyInput",
+    "LaggyPilot",
     "LinkContacts",
     "Method",
     "MjassistError",
     "Mode",
+    "NoisyPilot",
     "ObjectInfo",
+    "Observation",
+    "Operator",
     "Outcome",
+    "ParticipantParams",
     "PoseKDE",
     "QueryDensity",
     "RangeScan",
     "Scene",
     "SceneError",
     "SceneFileError",
+    "ScriptedOperator",
     "SelectionCost",
     "ShapeKind",
+    "SimulatedParticipant",
     "SimulationError",
     "StepInfo",
+    "StudyConfig",
     "SurfaceFeatures",
     "TrajectoryBank",
+    "TrialLog",
+    "TrialMetrics",
+    "TrialRecording",
+    "TrialRenderer",
+    "TrialSetup",
     "UserInput",
     "Verification",
     "__version__",
@@ -86,12 +119,18 @@ __all__ = [
     "estimate_features",
     "generate_grasps",
     "load_demo",
+    "metrics",
     "plan_assistance",
     "plan_trajectories",
     "range_scan",
+    "record_trial",
+    "render_trial",
+    "run_study",
+    "run_trial",
     "scan",
     "se2",
     "solve_gains",
+    "trial_frames",
     "verify_grasp",
     "verify_grasps",
 ]

@@ -96,6 +96,102 @@ def cmd_grasps(args: argparse.Namespace) -> int:
     return 0
 
 
+def _trial_report(log, m, args: argparse.Namespace) -> dict[str, object]:
+    return {
+        "scene": log.scene.source,
+        "scene_seed": int(log.scene.seed) if log.scene.seed is not None else None,
+        "mode": log.mode,
+        "operator": log.operator,
+        "participant": args.participant,
+        "target_object": log.target_object,
+        "intended": log.intended,
+        "intended_pose": [float(v) for v in log.intended_pose],
+        "candidates": len(log.plan.bank),
+        "metrics": m.as_dict(),
+        "events": [{"time_s": e.time_s, "kind": e.kind, "detail": e.detail} for e in log.events],
+    }
+
+
+def cmd_trial(args: argparse.Namespace) -> int:
+    import json
+
+    import numpy as np
+
+    from mjassist.metrics import metrics
+    from mjassist.operators import ParticipantParams
+    from mjassist.study import make_operator
+    from mjassist.trial import TrialSetup, run_trial
+
+    out = args.out if args.out is not None else Path(f"out/{args.command}")
+    setup = TrialSetup.prepare(args.seed, args.objects, target=args.target)
+    params = ParticipantParams.draw(np.random.default_rng([0, args.participant]))
+    operator = make_operator(args.operator, setup, args.mode, params, np.random.default_rng(args.participant))
+    log = run_trial(setup, args.mode, operator, timeout_s=args.timeout)
+    m = metrics(log)
+    out.mkdir(parents=True, exist_ok=True)
+    report = _trial_report(log, m, args)
+    written = ["trial.json"]
+    if args.video:
+        from mjassist.video import render_trial
+
+        render_trial(log, out / "trial.mp4", width=args.width, height=args.height)
+        written.append("trial.mp4")
+    if args.rerun:
+        from mjassist.recording import record_trial
+
+        record_trial(log, out / "trial.rrd")
+        written.append("trial.rrd")
+    (out / "trial.json").write_text(json.dumps(report, indent=2, allow_nan=True))
+    verdict = "succeeded" if m.success else f"failed ({m.outcome})"
+    print(
+        f"{setup.scene.summary()}; {args.mode} trial by {log.operator} on object {log.target_object} "
+        f"{verdict}: error {m.position_error_mm:.1f} mm / {m.orientation_error_deg:.1f} deg, "
+        f"time {m.execution_time_s:.2f} s, {m.key_presses} key presses, {m.intent_switches} intent "
+        f"switches; wrote {', '.join(written)} in {out}"
+    )
+    return 0
+
+
+def cmd_study(args: argparse.Namespace) -> int:
+    from mjassist.study import StudyConfig, run_study
+    from mjassist.study_report import format_table
+
+    config = StudyConfig(
+        participants=args.participants,
+        trials=args.trials,
+        modes=tuple(args.modes),
+        operator=args.operator,
+        n_objects=args.objects,
+        seed=args.seed,
+        timeout_s=args.timeout,
+    )
+    out = args.out if args.out is not None else Path("out/study")
+    summary = run_study(config, out, workers=args.workers, resume=args.resume)
+    print(format_table(summary))
+    print(f"wrote trials.csv, summary.json, accuracy.png, time.png in {out}")
+    return 0
+
+
+def _add_trial_options(p: argparse.ArgumentParser, *, seed: int, objects: int) -> None:
+    from mjassist.assist import Mode
+    from mjassist.study import OPERATORS
+
+    p.add_argument("--seed", type=int, default=seed, help=f"scene seed (default {seed})")
+    p.add_argument("--objects", type=int, default=objects, help=f"number of objects (default {objects})")
+    p.add_argument(
+        "--mode", choices=[m.value for m in Mode], default="bayes", help="arbitration (default bayes)"
+    )
+    p.add_argument(
+        "--operator", choices=OPERATORS, default="participant", help="who drives (default participant)"
+    )
+    p.add_argument("--participant", type=int, default=0, help="simulated participant number (default 0)")
+    p.add_argument("--target", type=int, default=None, help="target object id (default: drawn from the seed)")
+    p.add_argument("--timeout", type=float, default=20.0, help="seconds before a trial gives up (default 20)")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR")
+    p.add_argument("--width", type=int, default=640, help="video width (default 640)")
+    p.add_argument("--height", type=int, default=480, help="video height (default 480)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="mjassist", description="Assisted reach-to-grasp teleoperation in MuJoCo."
@@ -129,6 +225,44 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--width", type=int, default=1280, help="image width in pixels (default 1280)")
     p.add_argument("--height", type=int, default=960, help="image height in pixels (default 960)")
     p.set_defaults(func=cmd_grasps)
+
+    p = sub.add_parser(
+        "demo", help="the main job: one assisted trial by a simulated participant, video and rerun"
+    )
+    _add_trial_options(p, seed=2, objects=6)
+    p.set_defaults(func=cmd_trial, video=True, rerun=True)
+
+    p = sub.add_parser("trial", help="one trial: a scene, a target, an operator, a mode")
+    _add_trial_options(p, seed=0, objects=8)
+    p.add_argument("--video", action="store_true", help="also write trial.mp4")
+    p.add_argument("--rerun", action="store_true", help="also write trial.rrd")
+    p.set_defaults(func=cmd_trial)
+
+    from mjassist.assist import Mode
+    from mjassist.study import DEFAULT_MODES, OPERATORS
+
+    p = sub.add_parser(
+        "study", help="the paper's experiment: participants x trials x modes, statistics, plots"
+    )
+    p.add_argument("--participants", type=int, default=4, help="simulated participants (default 4)")
+    p.add_argument("--trials", type=int, default=10, help="trials per participant and mode (default 10)")
+    p.add_argument(
+        "--modes",
+        nargs="+",
+        choices=[m.value for m in Mode],
+        default=list(DEFAULT_MODES),
+        help=f"modes to compare (default {' '.join(DEFAULT_MODES)})",
+    )
+    p.add_argument(
+        "--operator", choices=OPERATORS, default="participant", help="who drives (default participant)"
+    )
+    p.add_argument("--objects", type=int, default=8, help="objects per scene (default 8)")
+    p.add_argument("--seed", type=int, default=0, help="study seed (default 0)")
+    p.add_argument("--timeout", type=float, default=20.0, help="seconds before a trial gives up (default 20)")
+    p.add_argument("--workers", type=int, default=1, help="parallel worker processes (default 1)")
+    p.add_argument("--resume", action="store_true", help="continue the trials.csv in --out")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR", help="default out/study")
+    p.set_defaults(func=cmd_study)
     return parser
 
 

@@ -60,7 +60,7 @@ def synthetic_log(seed: int = 0, n_objects: int = 5, mode: str = "greedy") -> Tr
         intended=k,
         intended_pose=bank.grasps[k].pose.copy(),
         dt_s=bank.dt_s,
-        time_s=np.arange(n) * bank.dt_s,
+        time_s=np.arange(n, dtype=np.float64) * bank.dt_s,
         qpos=np.array(rows["qpos"]),
         tcp_pose=np.array(rows["tcp"]),
         aperture_m=np.array(rows["ap"]),

@@ -109,3 +109,40 @@ def test_grasps_command_rejects_unknown_demo(tmp_path, capsys) -> None:
     assert main(["grasps", "--demo", "power", "--out", str(tmp_path / "x")]) == 2
     assert "available: ['pinch']" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_trial_command_writes_json_video_and_recording(tmp_path, capsys) -> None:
+    import json
+
+    import imageio_ffmpeg
+
+    out = tmp_path / "t"
+    args = f"trial --seed 2 --objects 6 --operator scripted --mode bayes --video --rerun --out {out} {SMALL}"
+    assert main(args.split()) == 0
+    assert "bayes trial by scripted" in capsys.readouterr().out
+    report = json.loads((out / "trial.json").read_text())
+    assert report["mode"] == "bayes" and report["metrics"]["success"] is True
+    assert report["metrics"]["position_error_mm"] < 5.0
+    assert any(e["kind"] == "close" for e in report["events"])
+    frames, _ = imageio_ffmpeg.count_frames_and_secs(str(out / "trial.mp4"))
+    assert frames > 20
+    assert (out / "trial.rrd").stat().st_size > 10_000
+
+
+def test_study_command_prints_the_table(tmp_path, capsys) -> None:
+    out = tmp_path / "s"
+    args = f"study --participants 1 --trials 1 --modes manual bayes --objects 5 --out {out}"
+    assert main(args.split()) == 0
+    text = capsys.readouterr().out
+    assert "manual" in text and "bayes" in text and "success" in text
+    assert (out / "trials.csv").read_text().count("\n") == 3
+
+
+def test_study_command_refuses_to_overwrite_without_resume(tmp_path, capsys) -> None:
+    out = tmp_path / "s"
+    args = f"study --participants 1 --trials 1 --modes bayes --objects 5 --out {out}".split()
+    assert main(args) == 0
+    capsys.readouterr()
+    assert main(args) == 2
+    assert "--resume" in capsys.readouterr().err
+    assert main([*args, "--resume"]) == 0
