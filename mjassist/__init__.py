@@ -57,6 +57,16 @@ from mjassist.video import TrialRenderer, render_trial, trial_frames
 
 __version__ = "0.1.0"
 
+
+def __getattr__(name: str) -> object:
+    # mjassist.tasks imports dm_control, which costs a second: load it only when asked for.
+    if name == "tasks":
+        import importlib
+
+        return importlib.import_module("mjassist.tasks")
+    raise AttributeError(f"module 'mjassist' has no attribute {name!r}")
+
+
 __all__ = [
     "MAX_OBJECTS",
     "PAPER_SCHEDULE",

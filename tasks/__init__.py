@@ -1,5 +1,85 @@
 """The mjassist dm_control task suite (shipped inside the package as ``mjassist.tasks``).
 
-The ``planar_grasp`` domain and its loader land with the task-suite issue; this package is
-where they live, so that ``import mjassist.tasks`` already works from an installed wheel.
+Loaded like dm_control's own suite (whose ``suite.load`` only knows its own domains)::
+
+    from mjassist import tasks
+    env = tasks.load("planar_grasp", "assisted", task_kwargs={"random": 0})
+    time_step = env.reset()
+    pixels = env.physics.render(240, 320, camera_id="front")
+
+Domains: ``planar_grasp`` (tasks ``manual``, ``assisted``, ``grasp_target``; see its module).
+``ALL_TASKS`` holds every (domain, task) pair; ``BENCHMARKING``, ``EASY``, ``HARD`` and
+``ASSISTED`` the pairs with that tag; ``TASKS_BY_DOMAIN`` maps a domain to its task names.
 """
+
+from __future__ import annotations
+
+import inspect
+from types import ModuleType
+from typing import Any
+
+import mjassist  # noqa: F401  (first: it chooses the offscreen GL backend before mujoco loads)
+from mjassist.errors import InvalidArgumentError, InvalidTypeError
+
+from . import planar_grasp
+
+_DOMAINS: dict[str, ModuleType] = {"planar_grasp": planar_grasp}
+
+
+def _get_tasks(tag: str | None) -> tuple[tuple[str, str], ...]:
+    """(domain, task) pairs, all of them or those with ``tag``."""
+    pairs: list[tuple[str, str]] = []
+    for domain_name in sorted(_DOMAINS):
+        suite = _DOMAINS[domain_name].SUITE
+        names = suite.keys() if tag is None else suite.tagged(tag).keys()
+        pairs.extend((domain_name, task_name) for task_name in suite if task_name in names)
+    return tuple(pairs)
+
+
+ALL_TASKS = _get_tasks(None)
+BENCHMARKING = _get_tasks("benchmarking")
+EASY = _get_tasks("easy")
+HARD = _get_tasks("hard")
+ASSISTED = _get_tasks("assisted")
+TASKS_BY_DOMAIN = {d: tuple(t for dd, t in ALL_TASKS if dd == d) for d in sorted(_DOMAINS)}
+
+
+def load(
+    domain_name: str,
+    task_name: str,
+    task_kwargs: dict[str, Any] | None = None,
+    environment_kwargs: dict[str, Any] | None = None,
+    visualize_reward: bool = False,
+) -> Any:
+    """An environment (a ``dm_control.rl.control.Environment``) by domain and task name.
+
+    ``task_kwargs`` go to the task's factory (``random``, ``time_limit``, ``n_objects``, ...; an
+    unknown name raises and lists the accepted ones); ``environment_kwargs`` to the environment
+    (``time_limit``, ``control_timestep`` or ``n_sub_steps``, ``flat_observation``, ...).
+    ``visualize_reward`` tints the fingertips green as the reward rises.
+    """
+    if domain_name not in _DOMAINS:
+        raise InvalidArgumentError(f"unknown domain {domain_name!r}; valid domains: {sorted(_DOMAINS)}")
+    suite = _DOMAINS[domain_name].SUITE
+    if task_name not in suite:
+        raise InvalidArgumentError(
+            f"unknown task {task_name!r} in domain {domain_name!r}; valid tasks: {list(suite)} "
+            f"(all (domain, task) pairs: {list(ALL_TASKS)})"
+        )
+    factory = suite[task_name]
+    kwargs = dict(task_kwargs or {})
+    accepted = [p for p in inspect.signature(factory).parameters if p != "environment_kwargs"]
+    unknown = sorted(set(kwargs) - set(accepted))
+    if unknown:
+        raise InvalidArgumentError(
+            f"unknown task_kwargs {unknown} for {domain_name}/{task_name}; accepted: {accepted} "
+            "(environment settings go in environment_kwargs)"
+        )
+    if not isinstance(visualize_reward, bool):
+        raise InvalidTypeError(f"visualize_reward must be a bool; got {visualize_reward!r}")
+    env = factory(**kwargs, environment_kwargs=environment_kwargs)
+    env.task.visualize_reward = visualize_reward
+    return env
+
+
+__all__ = ["ALL_TASKS", "ASSISTED", "BENCHMARKING", "EASY", "HARD", "TASKS_BY_DOMAIN", "load", "planar_grasp"]

@@ -1,0 +1,312 @@
+"""The dm_control task suite (mjassist.tasks): dm_env conformance and dm_control's suite checks on
+every registered task, action handling, and scripted policies that succeed.
+
+Scenes are small (3 objects) and episodes short (time limits of 0.4-1 s, 10-25 steps) to keep the
+run time modest; episode setup (scene, scan, grasps, plan) is about 0.2 s.
+"""
+
+from __future__ import annotations
+
+import math
+import unittest
+
+import dm_env
+import numpy as np
+import pytest
+from dm_control.rl import control
+from dm_env import test_utils
+
+import mjassist as mja
+from mjassist import tasks
+
+planar_grasp = tasks.planar_grasp
+planar_physics = tasks.planar_physics
+MAX_CANDIDATES = planar_grasp.MAX_CANDIDATES
+RandomPolicy, ScriptedPolicy = planar_grasp.RandomPolicy, planar_grasp.ScriptedPolicy
+
+SMALL = {"n_objects": 3}
+SHORT_S = 0.4  # 10 control steps
+TASKS = [pytest.param(d, t, id=f"{d}-{t}") for d, t in tasks.ALL_TASKS]
+
+# Observations that are the plan's, constant within an episode: they must change between episodes.
+STATIC = {"candidate_poses", "candidate_apertures", "target_grasp"}
+# Indices into the plan, constant within an episode: checked against the episode's plan instead.
+PLAN_INDICES = {"candidate_mask", "target_candidate"}
+# Rarely non-zero under random actions (as dm_control's suite test exempts touch sensors).
+RARE = {"fingertip_touch"}
+# One-hot: only the array as a whole must change (a slot may never be selected).
+ONE_HOT = {"selected"}
+# Per-candidate arrays whose padding slots (candidate_mask 0) are exactly 0 and may stay so.
+PADDED = {"candidate_costs", "candidate_belief"}
+
+
+def make(task: str, seed: int | None = 0, time_limit: float = SHORT_S, **kwargs) -> control.Environment:
+    env_kwargs = kwargs.pop("environment_kwargs", None)
+    task_kwargs = {"random": seed, "time_limit": time_limit, **SMALL, **kwargs}
+    return tasks.load("planar_grasp", task, task_kwargs=task_kwargs, environment_kwargs=env_kwargs)
+
+
+def run(env: control.Environment, policy, episodes: int = 2, max_steps: int = 1000):
+    """Time steps of ``episodes`` episodes (each at most ``max_steps`` long)."""
+    for _ in range(episodes):
+        time_step = env.reset()
+        yield time_step
+        for _ in range(max_steps):
+            if time_step.last():
+                break
+            time_step = env.step(policy(time_step))
+            yield time_step
+
+
+# -- dm_env's conformance mixin, once per task ------------------------------------------------------
+
+
+def _conformance_case(task: str) -> type:
+    class Conformance(test_utils.EnvironmentTestMixin, unittest.TestCase):
+        def make_object_under_test(self):
+            return make(task)
+
+        def make_action_sequence(self):
+            policy = RandomPolicy(self.environment.action_spec(), seed=0)
+            for _ in range(math.ceil(SHORT_S / 0.04) + 2):  # past the time limit: LAST, then FIRST
+                yield policy(None)
+
+        def test_sequence_reaches_the_end(self):
+            self.environment.reset()
+            steps = [self.environment.step(a) for a in self.make_action_sequence()]
+            assert any(s.last() for s in steps) and steps[-1].first() is False
+
+    Conformance.__name__ = Conformance.__qualname__ = f"TestConformance_{task}"
+    return Conformance
+
+
+for _domain, _task in tasks.ALL_TASKS:
+    globals()[f"TestConformance_{_task}"] = _conformance_case(_task)
+
+
+# -- the suite's registry and loader ----------------------------------------------------------------
+
+
+def test_registry_is_importable_from_the_package() -> None:
+    assert tasks.__name__ == "mjassist.tasks" and planar_grasp.__name__ == "mjassist.tasks.planar_grasp"
+    assert tasks.ALL_TASKS == (
+        ("planar_grasp", "manual"),
+        ("planar_grasp", "assisted"),
+        ("planar_grasp", "grasp_target"),
+    )
+    assert sum(len(t) for t in tasks.TASKS_BY_DOMAIN.values()) == len(tasks.ALL_TASKS)
+    assert set(tasks.BENCHMARKING) | set(tasks.EASY) | set(tasks.HARD) == set(tasks.ALL_TASKS)
+    assert set(tasks.ASSISTED) == {("planar_grasp", "assisted"), ("planar_grasp", "grasp_target")}
+
+
+def test_unknown_names_raise_listing_the_valid_ones() -> None:
+    with pytest.raises(mja.InvalidArgumentError, match=r"unknown domain 'cartpole'.*planar_grasp"):
+        tasks.load("cartpole", "balance")
+    with pytest.raises(mja.InvalidArgumentError, match=r"unknown task 'reach'.*'manual', 'assisted'"):
+        tasks.load("planar_grasp", "reach")
+    with pytest.raises(mja.InvalidArgumentError, match=r"unknown task_kwargs \['objects'\].*n_objects"):
+        tasks.load("planar_grasp", "assisted", task_kwargs={"objects": 3})
+    with pytest.raises(mja.InvalidArgumentError, match="choose one of"):
+        make("assisted", mode="telepathy")
+    with pytest.raises(mja.InvalidArgumentError, match="use the 'manual' task"):
+        make("grasp_target", mode="manual")
+    with pytest.raises(mja.InvalidArgumentError, match="n_objects"):
+        make("manual", n_objects=0)
+
+
+# -- dm_control's suite checks, on every task --------------------------------------------------------
+
+
+@pytest.mark.parametrize(("domain", "task"), TASKS)
+def test_observations_rewards_and_discounts_match_the_specs(domain: str, task: str) -> None:
+    env = make(task)
+    spec = env.observation_spec()
+    assert len(spec) == len(env.task.observation_shapes())
+    for time_step in run(env, RandomPolicy(env.action_spec(), seed=1)):
+        obs = dict(time_step.observation)
+        for name, s in spec.items():
+            value = obs.pop(name)
+            assert value.shape == s.shape and value.dtype == s.dtype == np.float64, name
+            assert np.all(np.isfinite(value)), name
+        assert not obs, f"observations not in the spec: {sorted(obs)}"
+        if time_step.first():
+            assert time_step.reward is None and time_step.discount is None
+        else:
+            assert isinstance(time_step.reward, float) and 0.0 <= time_step.reward <= 1.0
+            assert isinstance(time_step.discount, float) and 0.0 <= time_step.discount <= 1.0
+
+
+@pytest.mark.parametrize(("domain", "task"), TASKS)
+def test_the_same_seed_gives_the_same_trajectory(domain: str, task: str) -> None:
+    runs = []
+    for _ in range(2):
+        env = make(task, seed=0)
+        runs.append(list(run(env, RandomPolicy(env.action_spec(), seed=0))))
+    assert len(runs[0]) == len(runs[1])
+    for a, b in zip(*runs, strict=True):
+        assert (a.step_type, a.reward, a.discount) == (b.step_type, b.reward, b.discount)
+        for name in a.observation:
+            np.testing.assert_array_equal(a.observation[name], b.observation[name], err_msg=name)
+
+
+@pytest.mark.parametrize(("domain", "task"), TASKS)
+def test_consecutive_observations_share_no_memory(domain: str, task: str) -> None:
+    env = make(task)
+    first = env.reset()
+    second = env.step(np.zeros(env.action_spec().shape))
+    for name, array in first.observation.items():
+        assert not np.may_share_memory(array, second.observation[name]), name
+
+
+@pytest.mark.parametrize(("domain", "task"), TASKS)
+def test_observations_are_not_constant(domain: str, task: str) -> None:
+    """dm_control's rule (no element constant over two random episodes), adapted to the plan's
+    observations: see STATIC, PLAN_INDICES, RARE, ONE_HOT and PADDED above."""
+    env = make(task, seed=0, time_limit=1.0)
+    episodes: list[list[dict[str, np.ndarray]]] = []
+    for time_step in run(env, RandomPolicy(env.action_spec(), seed=0)):
+        if time_step.first():
+            episodes.append([])
+            ep = env.task.episode
+            m = len(ep.plan.bank)
+            mask = time_step.observation["candidate_mask"]
+            np.testing.assert_array_equal(mask, np.arange(MAX_CANDIDATES) < m)
+            if "target_candidate" in time_step.observation:
+                assert np.argmax(time_step.observation["target_candidate"]) == ep.intended
+        episodes[-1].append(time_step.observation)
+    assert len(episodes) == 2
+    failures = []
+    for name in env.observation_spec():
+        per_episode = [np.array([o[name] for o in steps]) for steps in episodes]
+        stacked = np.concatenate(per_episode)
+        if name in STATIC | PLAN_INDICES:
+            assert all(np.all(e == e[0]) for e in per_episode), f"{name} changed within an episode"
+            if name in STATIC and np.array_equal(per_episode[0][0], per_episode[1][0]):
+                failures.append(name)
+            continue
+        if name in RARE:
+            continue
+        constant = np.all(stacked == stacked[0], axis=0)
+        if name in ONE_HOT:
+            constant = np.all(constant)
+        elif name in PADDED:
+            masks = np.concatenate([np.array([o["candidate_mask"] for o in steps]) for steps in episodes])
+            constant &= np.any(masks, axis=0)
+        if np.any(constant):
+            failures.append(name)
+    assert not failures, f"constant observation elements: {failures}"
+
+
+@pytest.mark.parametrize(("domain", "task"), TASKS)
+def test_initial_states_are_randomised(domain: str, task: str) -> None:
+    env = make(task, seed=42)
+    first, second = env.reset().observation, env.reset().observation
+    assert not all(np.array_equal(first[k], second[k]) for k in first)
+    assert not np.array_equal(first["object_poses"], second["object_poses"])
+
+
+@pytest.mark.parametrize(("domain", "task"), TASKS)
+def test_environment_kwargs_are_honoured(domain: str, task: str) -> None:
+    env = make(task, environment_kwargs={"time_limit": 0.2})  # overrides the task's 0.4 s
+    steps = list(run(env, lambda ts: np.zeros(env.action_spec().shape), episodes=1))
+    assert len(steps) == 1 + 5 and steps[-1].last() and steps[-1].discount == 1.0
+
+    env = make(task, environment_kwargs={"control_timestep": 0.08})
+    assert env.control_timestep() == pytest.approx(0.08) and env.task.control_timestep == pytest.approx(0.08)
+    env.reset()
+    assert env.task.episode.plan.bank.dt_s == pytest.approx(0.08)
+    assert len(list(run(env, lambda ts: np.zeros(env.action_spec().shape), episodes=1))) == 1 + 5
+
+    env = make(task, environment_kwargs={"n_sub_steps": 10})
+    assert env.control_timestep() == pytest.approx(0.02)
+
+    env = make(task, environment_kwargs={"flat_observation": True})
+    assert set(env.observation_spec()) == {control.FLAT_OBSERVATION_KEY}
+    size = sum(math.prod(s) for s in env.task.observation_shapes().values())
+    assert env.reset().observation[control.FLAT_OBSERVATION_KEY].shape == (size,)
+
+
+# -- actions -----------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("domain", "task"), TASKS)
+def test_out_of_range_actions_are_clipped_to_the_spec(domain: str, task: str) -> None:
+    spec = make(task).action_spec()
+    assert isinstance(spec, dm_env.specs.BoundedArray)
+    rng = np.random.default_rng(0)
+    wild = [
+        rng.choice([-10.0, 10.0], size=spec.shape) * np.maximum(np.abs(spec.maximum), 1.0) for _ in range(8)
+    ]
+    a, b = make(task), make(task)
+    a.reset(), b.reset()
+    for action in wild:
+        sa, sb = a.step(action), b.step(np.clip(action, spec.minimum, spec.maximum))
+        assert sa.reward == sb.reward
+        for name in sa.observation:
+            np.testing.assert_array_equal(sa.observation[name], sb.observation[name], err_msg=name)
+
+
+@pytest.mark.parametrize(("domain", "task"), TASKS)
+def test_nan_actions_raise_and_leave_the_environment_usable(domain: str, task: str) -> None:
+    env = make(task)
+    env.reset()
+    shape = env.action_spec().shape
+    bad = np.zeros(shape)
+    bad[0] = np.nan
+    with pytest.raises(mja.InvalidArgumentError, match="action must be finite"):
+        env.step(bad)
+    with pytest.raises(mja.InvalidArgumentError, match="shape"):
+        env.step(np.zeros(7))
+    assert env.step(np.zeros(shape)).mid()  # still usable within the episode
+    assert env.reset().first()
+    assert env.step(np.zeros(shape)).mid()
+
+
+# -- scripted policies, rewards, rendering --------------------------------------------------------------
+
+
+@pytest.mark.parametrize("task", ["assisted", "grasp_target", "manual"])
+def test_a_scripted_policy_succeeds(task: str) -> None:
+    env = tasks.load("planar_grasp", task, task_kwargs={"random": 1, "time_limit": 15.0})
+    policy = ScriptedPolicy(env)
+    for _ in range(2):
+        time_step, rewards = env.reset(), []
+        ep = env.task.episode
+        while not time_step.last():
+            time_step = env.step(policy(time_step))
+            rewards.append(time_step.reward)
+        assert time_step.reward == 1.0 and time_step.discount == 0.0, f"no success (seed {ep.seed})"
+        assert max(rewards[:-1]) <= 0.75 and rewards[-2] > 0.5  # shaped, then the bonus
+        names = ep.object_names
+        risen = env.physics.object_heights(names) - np.array([o.pose[1] for o in ep.scene.objects])
+        held = env.physics.grasping(names) & (risen >= planar_grasp.SUCCESS_RISE_M)
+        assert held[ep.target_object] if task == "grasp_target" else held.any()
+
+
+def test_a_failed_grasp_ends_the_assisted_episode() -> None:
+    env = tasks.load("planar_grasp", "assisted", task_kwargs={"random": 1, "time_limit": 15.0})
+    policy, time_step = ScriptedPolicy(env), env.reset()
+    while env.task._stage is planar_grasp._Stage.REACH:
+        time_step = env.step(policy(time_step))
+    k = int(np.argmax(time_step.observation["selected"]))
+    name = env.task.episode.object_names[env.task.episode.plan.bank.grasps[k].object_id]
+    env.physics.named.data.qpos[f"{name}_x"] += 3.0  # whisk the object away before the fingers close
+    env.physics.forward()
+    while not time_step.last():
+        time_step = env.step(np.zeros(2))
+    assert env.task.failed() and time_step.discount == 0.0 and time_step.reward < 1.0
+
+
+def test_rendering_and_reward_visualisation() -> None:
+    env = tasks.load(
+        "planar_grasp", "grasp_target", task_kwargs={"random": 0, **SMALL}, visualize_reward=True
+    )
+    time_step = env.reset()
+    pixels = env.physics.render(120, 160, camera_id="front")
+    assert pixels.shape == (120, 160, 3) and pixels.dtype == np.uint8 and pixels.std() > 5.0
+    before = env.physics.named.model.mat_rgba["tip_mat"].copy()
+    policy = ScriptedPolicy(env)
+    while not time_step.last():
+        time_step = env.step(policy(time_step))
+    np.testing.assert_allclose(env.physics.named.model.mat_rgba["tip_mat"], planar_physics.TIP_SUCCESS_RGBA)
+    assert not np.allclose(before, planar_physics.TIP_SUCCESS_RGBA)
