@@ -263,6 +263,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="continue the trials.csv in --out")
     p.add_argument("--out", type=Path, default=None, metavar="DIR", help="default out/study")
     p.set_defaults(func=cmd_study)
+
+    from mjassist import teleop
+
+    teleop.add_parser(sub)
     return parser
 
 
