@@ -25,22 +25,11 @@ from dataclasses import dataclass
 from enum import StrEnum
 
 import mujoco
-import numpy as np
 
-from mjassist.assist import Assistant, Mode, UserInput
-from mjassist.gripper import FINGERTIP_GEOMS
-from mjassist.operators import DIRECTIONS, KEYPAD_TURN_RAD_S, STOP, KeyInput
+from mjassist.assist import Assistant, Mode
+from mjassist.operators import DIRECTIONS, STOP, KeyInput
 from mjassist.physics import check_health
-from mjassist.trial import (
-    HOLD_S,
-    LIFT_M,
-    LIFT_SPEED_M_S,
-    MIN_RISE,
-    SETTLE_GRIP_S,
-    TrialSetup,
-    _both_tips_on,
-    _Recorder,
-)
+from mjassist.trial import TrialSetup, TrialStepper
 from mjassist.trial_log import TrialLog
 
 OPERATOR = "keyboard"
@@ -167,31 +156,21 @@ class HeldKeys:
         return keys
 
 
-class TeleopTrial:
+class TeleopTrial(TrialStepper):
     """One teleoperated trial on ``setup`` in ``data`` (reset in place to the settled scene: the
-    viewer holds it), run_trial's phases stepped to a clock. ``assist_mode`` acts while
+    viewer holds it), ``TrialStepper``'s phases stepped to a clock. ``assist_mode`` acts while
     ``assisted``, otherwise manual; ``set_assisted`` switches mid-reach."""
 
     def __init__(self, setup: TrialSetup, data: mujoco.MjData, assist_mode: Mode, *, assisted: bool) -> None:
-        scene, self.setup, self.data = setup.scene, setup, data
-        self.model, self.grip = scene.model, scene.gripper
-        mujoco.mj_resetData(self.model, data)
+        scene = setup.scene
+        mujoco.mj_resetData(scene.model, data)
         data.qpos[:], data.qvel[:], data.ctrl[:] = scene.qpos, scene.qvel, scene.ctrl
-        mujoco.mj_forward(self.model, data)
-        self.dt = setup.plan.bank.dt_s
-        self.n_sub = max(1, round(self.dt / self.model.opt.timestep))
+        mujoco.mj_forward(scene.model, data)
         self._assistants = {True: setup.plan.assistant(assist_mode), False: setup.plan.assistant(Mode.MANUAL)}
         self.assisted = self.ever_assisted = assisted
+        super().__init__(setup, data, self._assistants[assisted])
+        self.steps = 0  # physics steps
         self.assistant.reset(self.grip.tcp_pose(data), self.grip.aperture(data))
-        self._tips = [self.model.geom(n).id for n in FINGERTIP_GEOMS]
-        self._target_geoms = set(scene.objects[setup.target_object].geom_ids)
-        self._body = scene.objects[setup.target_object].body_id
-        self.rec = _Recorder()
-        self.steps, self.phase, self.verdict = 0, "reach", ""
-        self.selected, self.weight, self.user = -1, 0.0, np.zeros(2)
-        self._ctrl = data.ctrl[self.grip.actuator_ids].copy()
-        self._t_closed = self._z0 = self._z_closed = 0.0
-        self._t_lifted: float | None = None
 
     @property
     def assistant(self) -> Assistant:
@@ -220,62 +199,21 @@ class TeleopTrial:
                 record = self._tick(keys())
                 if record is not None:
                     on_tick(record)
-            self.data.ctrl[self.grip.actuator_ids] = self._ctrl
-            mujoco.mj_step(self.model, self.data)
+            self.step_physics(1)
             self.steps += 1
         check_health(self.model, self.data)
 
     def _tick(self, keys: KeyInput) -> dict | None:
-        """One control step (``run_trial``'s loop body); None once the verdict is in."""
+        """One control step and its state-log record; None once the verdict is in."""
         if self.phase == "done":
             return None
-        t, rec, data = (self.steps // self.n_sub) * self.dt, self.rec, self.data
-        tcp, aperture = self.grip.tcp_pose(data), self.grip.aperture(data)
-        n_events, key, turn, user = len(rec.events), STOP, 0, np.zeros(2)
-        if self.phase == "reach":
-            key, turn, user = keys.key, keys.turn, keys.velocity
-            rate = turn * KEYPAD_TURN_RAD_S
-            command, info = self.assistant.step(tcp, UserInput(user, rate, keys.close, keys.open))
-            for e in info.events:
-                rec.event(t, e)
-            ctrl = command.ctrl
-            self.selected, self.weight = info.selected, info.weight
-            rec.step_info(info.selected, info.weight, info.costs, info.belief)
-            if command.closing:
-                self.phase, self._t_closed, self._z_closed = "grip", t, float(tcp[1])
-        else:
-            ctrl = self._ctrl.copy()
-            ctrl[:2] = 0.0
-            if self.phase == "grip" and t - self._t_closed >= SETTLE_GRIP_S:
-                self.phase, self._z0 = "lift", float(data.xpos[self._body, 2])
-                if _both_tips_on(data, self._tips, self._target_geoms):
-                    rec.event(t, "contact", "both fingertips on the target")
-            if self.phase == "lift":
-                ctrl[1] = LIFT_SPEED_M_S if tcp[1] < self._z_closed + LIFT_M else 0.0
-                if ctrl[1] == 0.0 and self._t_lifted is None:
-                    self._t_lifted = t
-                if self._t_lifted is not None and t - self._t_lifted >= HOLD_S:
-                    self._judge()
-                    return self._record(t, tcp, aperture, STOP, 0, user, rec.events[n_events:])
-            self.weight = 0.0
-            rec.step_info(rec.selected[-1], 0.0, rec.costs[-1], rec.belief[-1])
-        rec.step(t, data.qpos, tcp, aperture, key, user, ctrl)
-        self._ctrl, self.user = ctrl, user
-        return self._record(t, tcp, aperture, key, turn, user, rec.events[n_events:])
-
-    def _judge(self) -> None:
-        rise = float(self.data.xpos[self._body, 2]) - self._z0
-        held = _both_tips_on(self.data, self._tips, self._target_geoms)
-        t_end = self.rec.time[-1]
-        if held and rise >= MIN_RISE * LIFT_M:
-            self.rec.event(t_end, "grasp", f"target rose {rise * 1e3:.1f} mm")
-            self.rec.event(t_end, "success")
-            self.verdict = "success"
-        else:
-            self.rec.event(t_end, "grasp", f"failed: target rose {rise * 1e3:.1f} mm, held {held}")
-            self.verdict = "failed"
-        self.phase, self.user = "done", np.zeros(2)
-        self._ctrl[:2] = 0.0
+        t = self.ticks * self.dt
+        tcp, aperture = self.grip.tcp_pose(self.data), self.grip.aperture(self.data)
+        n_events = len(self.rec.events)
+        reaching = self.phase == "reach"
+        recorded = self.tick(keys)
+        key, turn = (keys.key, keys.turn) if reaching and recorded else (STOP, 0)
+        return self._record(t, tcp, aperture, key, turn, self.user, self.rec.events[n_events:])
 
     def _record(self, t, tcp, aperture, key, turn, user, events) -> dict:
         return {
@@ -302,4 +240,4 @@ class TeleopTrial:
         if not self.rec.time:
             return None
         mode = self._assistants[True].mode if self.ever_assisted else Mode.MANUAL
-        return self.rec.log(self.setup, mode, OPERATOR, self.dt, len(self.setup.plan.bank))
+        return self.trial_log(mode, OPERATOR)

@@ -15,13 +15,13 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from mjassist.assist import Mode, UserInput
+from mjassist.assist import Assistant, Mode, UserInput
 from mjassist.contact_model import ContactModel
 from mjassist.errors import InvalidArgumentError, SceneError
 from mjassist.features import SurfaceFeatures, scan
 from mjassist.generate import generate_grasps
 from mjassist.gripper import FINGERTIP_GEOMS
-from mjassist.operators import KEYPAD_TURN_RAD_S, STOP, Observation, Operator
+from mjassist.operators import KEYPAD_TURN_RAD_S, STOP, KeyInput, Observation, Operator
 from mjassist.physics import check_health
 from mjassist.plan import AssistancePlan, plan_assistance
 from mjassist.scene import Scene
@@ -98,6 +98,101 @@ class TrialSetup:
         raise SceneError(f"no scene from seed {seed} had a plannable grasp in {SETUP_ATTEMPTS} tries")
 
 
+class TrialStepper:
+    """One trial's control steps on ``data``: the operator's keys through ``self.assistant`` while
+    reaching, then the close, the automatic lift and the verdict (``phase``: reach, grip, lift,
+    done; ``verdict``: success or failed). ``tick`` computes and records one control step;
+    ``step_physics`` applies its command. Shared by ``run_trial`` and the viewer's teleop."""
+
+    def __init__(self, setup: TrialSetup, data: mujoco.MjData, assistant: Assistant) -> None:
+        scene, self.setup, self.data = setup.scene, setup, data
+        self.model, self.grip = scene.model, scene.gripper
+        self.dt = setup.plan.bank.dt_s
+        self.n_sub = max(1, round(self.dt / self.model.opt.timestep))
+        self._assistant = assistant
+        self._tips = [self.model.geom(n).id for n in FINGERTIP_GEOMS]
+        self._target_geoms = set(scene.objects[setup.target_object].geom_ids)
+        self._body = scene.objects[setup.target_object].body_id
+        self.rec = Recorder()
+        self.ticks, self.phase, self.verdict = 0, "reach", ""
+        self.selected, self.weight, self.user = -1, 0.0, np.zeros(2)
+        self.ctrl = data.ctrl[self.grip.actuator_ids].copy()
+        self._t_closed = self._z0 = self._z_closed = 0.0
+        self._t_lifted: float | None = None
+
+    @property
+    def assistant(self) -> Assistant:
+        return self._assistant
+
+    def tick(self, keys: KeyInput, velocity: np.ndarray | None = None) -> bool:
+        """One control step with ``keys`` held (``velocity`` overrides the keys' velocity, for a
+        continuous operator). Returns False once the verdict is in (nothing recorded then)."""
+        if self.phase == "done":
+            return False
+        t, rec, data = self.ticks * self.dt, self.rec, self.data
+        tcp, aperture = self.grip.tcp_pose(data), self.grip.aperture(data)
+        key, user = STOP, np.zeros(2)
+        if self.phase == "reach":
+            key, user = keys.key, keys.velocity if velocity is None else np.asarray(velocity, float)
+            command, info = self.assistant.step(
+                tcp, UserInput(user, keys.turn * KEYPAD_TURN_RAD_S, keys.close, keys.open)
+            )
+            for e in info.events:
+                rec.event(t, e)
+            ctrl = command.ctrl
+            self.selected, self.weight = info.selected, info.weight
+            rec.step_info(info.selected, info.weight, info.costs, info.belief)
+            if command.closing:
+                self.phase, self._t_closed, self._z_closed = "grip", t, float(tcp[1])
+        else:
+            ctrl = self.ctrl.copy()
+            ctrl[:2] = 0.0
+            if self.phase == "grip" and t - self._t_closed >= SETTLE_GRIP_S:
+                self.phase, self._z0 = "lift", float(data.xpos[self._body, 2])
+                if both_tips_on(data, self._tips, self._target_geoms):
+                    rec.event(t, "contact", "both fingertips on the target")
+            if self.phase == "lift":
+                ctrl[1] = LIFT_SPEED_M_S if tcp[1] < self._z_closed + LIFT_M else 0.0
+                if ctrl[1] == 0.0 and self._t_lifted is None:
+                    self._t_lifted = t
+                if self._t_lifted is not None and t - self._t_lifted >= HOLD_S:
+                    self.judge()
+                    return False
+            self.weight = 0.0
+            rec.step_info(rec.selected[-1], 0.0, rec.costs[-1], rec.belief[-1])
+        rec.step(t, data.qpos, tcp, aperture, key, user, ctrl)
+        self.ctrl, self.user = ctrl, user
+        self.ticks += 1
+        return True
+
+    def step_physics(self, nstep: int) -> None:
+        """Apply the last command and step the physics ``nstep`` times."""
+        self.data.ctrl[self.grip.actuator_ids] = self.ctrl
+        mujoco.mj_step(self.model, self.data, nstep=nstep)
+
+    def timeout(self, timeout_s: float) -> None:
+        self.rec.event(self.ticks * self.dt, "timeout", f"no grasp within {timeout_s:.0f} s")
+
+    def judge(self) -> None:
+        """The verdict: the target rose ``MIN_RISE * LIFT_M`` with both fingertips on it."""
+        lifting = self.phase == "lift"
+        rise = float(self.data.xpos[self._body, 2]) - self._z0 if lifting else 0.0
+        held = both_tips_on(self.data, self._tips, self._target_geoms)
+        t_end = self.rec.time[-1]
+        if held and rise >= MIN_RISE * LIFT_M:
+            self.rec.event(t_end, "grasp", f"target rose {rise * 1e3:.1f} mm")
+            self.rec.event(t_end, "success")
+            self.verdict = "success"
+        else:
+            self.rec.event(t_end, "grasp", f"failed: target rose {rise * 1e3:.1f} mm, held {held}")
+            self.verdict = "failed"
+        self.phase, self.user = "done", np.zeros(2)
+        self.ctrl[:2] = 0.0
+
+    def trial_log(self, mode: Mode, operator: str) -> TrialLog:
+        return self.rec.log(self.setup, mode, operator, self.dt, len(self.setup.plan.bank))
+
+
 def run_trial(
     setup: TrialSetup,
     mode: Mode | str,
@@ -115,74 +210,30 @@ def run_trial(
         ) from None
     if not (math.isfinite(timeout_s) and 0.0 < timeout_s <= 600.0):
         raise InvalidArgumentError(f"timeout_s must be in (0, 600] s; got {timeout_s}")
-    scene, plan = setup.scene, setup.plan
-    model, data, grip = scene.model, scene.new_data(), scene.gripper
-    dt = plan.bank.dt_s
-    n_sub = max(1, round(dt / model.opt.timestep))
-    assistant = plan.assistant(mode, **assistant_options)
+    data = setup.scene.new_data()
+    grip = setup.scene.gripper
+    assistant = setup.plan.assistant(mode, **assistant_options)
     assistant.reset(grip.tcp_pose(data), grip.aperture(data))
     operator.reset(setup.intended_pose)
-    target_geoms = set(scene.objects[setup.target_object].geom_ids)
-    tips = [model.geom(n).id for n in FINGERTIP_GEOMS]
-    rec = _Recorder()
-    phase, t_closed, z0, z_tcp_closed = "reach", 0.0, 0.0, 0.0
-    t_lifted: float | None = None
-    body = scene.objects[setup.target_object].body_id
-    steps = math.ceil(timeout_s / dt)
-    for i in range(steps + math.ceil((SETTLE_GRIP_S + 2.0 * LIFT_M / LIFT_SPEED_M_S + HOLD_S) / dt)):
-        t = i * dt
-        tcp, aperture = grip.tcp_pose(data), grip.aperture(data)
-        key = STOP
-        user = np.zeros(2)
-        if phase == "reach":
+    trial = TrialStepper(setup, data, assistant)
+    steps = math.ceil(timeout_s / trial.dt)
+    for i in range(steps + math.ceil((SETTLE_GRIP_S + 2.0 * LIFT_M / LIFT_SPEED_M_S + HOLD_S) / trial.dt)):
+        keys = KeyInput()
+        if trial.phase == "reach":
             if i >= steps:
-                rec.event(t, "timeout", f"no grasp within {timeout_s:.0f} s")
+                trial.timeout(timeout_s)
                 break
-            keys = operator.act(Observation(t, tcp, aperture))
-            key, user = keys.key, keys.velocity
-            velocity = getattr(operator, "velocity", None)
-            if velocity is not None:  # a continuous scripted operator
-                user = np.asarray(velocity, float)
-            command, info = assistant.step(
-                tcp, UserInput(user, keys.turn * KEYPAD_TURN_RAD_S, keys.close, keys.open)
-            )
-            for e in info.events:
-                rec.event(t, e)
-            ctrl = command.ctrl
-            rec.step_info(info.selected, info.weight, info.costs, info.belief)
-            if command.closing:
-                phase, t_closed, z_tcp_closed = "grip", t, float(tcp[1])
-        else:
-            ctrl = rec.command[-1].copy()
-            ctrl[:2] = 0.0
-            if phase == "grip" and t - t_closed >= SETTLE_GRIP_S:
-                phase, z0 = "lift", float(data.xpos[body, 2])
-                if _both_tips_on(data, tips, target_geoms):
-                    rec.event(t, "contact", "both fingertips on the target")
-            if phase == "lift":
-                ctrl[1] = LIFT_SPEED_M_S if tcp[1] < z_tcp_closed + LIFT_M else 0.0
-                if ctrl[1] == 0.0 and t_lifted is None:
-                    t_lifted = t
-                if t_lifted is not None and t - t_lifted >= HOLD_S:
-                    break
-            rec.step_info(rec.selected[-1], 0.0, rec.costs[-1], rec.belief[-1])
-        rec.step(t, data.qpos, tcp, aperture, key, user, ctrl)
-        data.ctrl[grip.actuator_ids] = ctrl
-        mujoco.mj_step(model, data, nstep=n_sub)
-        check_health(model, data)
-    if phase != "reach":
-        rise = float(data.xpos[body, 2]) - z0 if phase == "lift" else 0.0
-        held = _both_tips_on(data, tips, target_geoms)
-        t_end = rec.time[-1]
-        if held and rise >= MIN_RISE * LIFT_M:
-            rec.event(t_end, "grasp", f"target rose {rise * 1e3:.1f} mm")
-            rec.event(t_end, "success")
-        else:
-            rec.event(t_end, "grasp", f"failed: target rose {rise * 1e3:.1f} mm, held {held}")
-    return rec.log(setup, mode, operator.name, dt, len(plan.bank))
+            keys = operator.act(Observation(i * trial.dt, grip.tcp_pose(data), grip.aperture(data)))
+        if not trial.tick(keys, getattr(operator, "velocity", None)):  # a continuous operator's
+            break
+        trial.step_physics(trial.n_sub)
+        check_health(trial.model, data)
+    if trial.phase in ("grip", "lift"):  # the steps ran out before the hold ended
+        trial.judge()
+    return trial.trial_log(mode, operator.name)
 
 
-def _both_tips_on(data: mujoco.MjData, tips: list[int], geoms: set[int]) -> bool:
+def both_tips_on(data: mujoco.MjData, tips: list[int], geoms: set[int]) -> bool:
     on = [False, False]
     for c in data.contact[: data.ncon]:
         for j, tip in enumerate(tips):
@@ -191,7 +242,7 @@ def _both_tips_on(data: mujoco.MjData, tips: list[int], geoms: set[int]) -> bool
     return all(on)
 
 
-class _Recorder:
+class Recorder:
     """Per-step lists, turned into a TrialLog at the end."""
 
     def __init__(self) -> None:
