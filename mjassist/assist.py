@@ -48,6 +48,16 @@ class Mode(StrEnum):
     BAYES = "bayes"
     BLEND = "blend"
 
+    @classmethod
+    def parse(cls, value: object) -> Mode:
+        """``value`` as a Mode; an unknown one raises InvalidArgumentError listing the valid."""
+        try:
+            return cls(value)  # type: ignore[arg-type]  # any value: a bad one is the error below
+        except ValueError:
+            raise InvalidArgumentError(
+                f"unknown mode {value!r}; choose one of {[m.value for m in cls]}"
+            ) from None
+
 
 _INTENT = {Mode.PAPER: IntentMode.PAPER, Mode.GREEDY: IntentMode.GREEDY, Mode.BAYES: IntentMode.BAYES}
 _INTENT[Mode.BLEND] = IntentMode.GREEDY
@@ -132,12 +142,7 @@ class Assistant:
         blend_margin: float = 0.3,
         **intent_options: Any,
     ) -> None:
-        try:
-            self.mode = Mode(mode)
-        except ValueError:
-            raise InvalidArgumentError(
-                f"unknown mode {mode!r}; choose one of {[m.value for m in Mode]}"
-            ) from None
+        self.mode = Mode.parse(mode)
         if not isinstance(bank, TrajectoryBank):
             raise InvalidTypeError(f"bank must be a TrajectoryBank; got {type(bank).__name__}")
         for name, v in (("pull", pull), ("blend_margin", blend_margin)):

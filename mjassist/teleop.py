@@ -319,12 +319,7 @@ def run_teleop(
     """Teleoperate in the viewer until quit (or ``max_seconds`` of wall clock); then write each
     trial's ``rerun`` recording and ``video`` (``width`` x ``height``) from its log. ``echo``
     shows the key map on the help key (default: the log, at INFO)."""
-    try:
-        mode = Mode(mode)
-    except ValueError:
-        raise InvalidArgumentError(
-            f"unknown mode {mode!r}; choose one of {[m.value for m in Mode]}"
-        ) from None
+    mode = Mode.parse(mode)
     for name, p, suffix in (("rerun", rerun, ".rrd"), ("video", video, ".mp4")):
         if p is not None and Path(p).suffix.lower() != suffix:
             raise InvalidArgumentError(f"{name} must be a {suffix} file; got {str(p)!r}")

@@ -202,12 +202,7 @@ def run_trial(
     **assistant_options: float,
 ) -> TrialLog:
     """Run one trial; returns its log (``metrics(log)`` for the numbers)."""
-    try:
-        mode = Mode(mode)
-    except ValueError:
-        raise InvalidArgumentError(
-            f"unknown mode {mode!r}; choose one of {[m.value for m in Mode]}"
-        ) from None
+    mode = Mode.parse(mode)
     if not (math.isfinite(timeout_s) and 0.0 < timeout_s <= 600.0):
         raise InvalidArgumentError(f"timeout_s must be in (0, 600] s; got {timeout_s}")
     data = setup.scene.new_data()
