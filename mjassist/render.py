@@ -37,56 +37,15 @@ def curvature_rgba(curvature: NDArray[np.float64]) -> NDArray[np.float32]:
     return ((1 - strength) * rgba + strength * target).astype(np.float32)
 
 
-class SceneRenderer:
-    """Context-managed offscreen renderer of a scene from its ``front`` camera.
+class SceneDrawer:
+    """Overlay primitives that append geoms to any ``MjvScene``: an offscreen renderer's, or the
+    MuJoCo viewer's ``user_scn``. Overlays sit at ``OVERLAY_Y_M``, in front of the props."""
 
-    >>> with SceneRenderer(scene, width=640, height=480) as r:
-    ...     rgb = r.render(data, features=features)   # (480, 640, 3) uint8
-
-    Custom overlays: ``update(data)``, then ``draw_*`` calls, then ``pixels()``. ``shadows=False``
-    skips the shadow pass (the model's 4096 px shadow map): about 3x faster on CPU Mesa.
-    """
-
-    def __init__(
-        self,
-        scene: Scene,
-        *,
-        width: int = 640,
-        height: int = 480,
-        camera: str = "front",
-        shadows: bool = True,
-    ) -> None:
-        offw, offh = scene.model.vis.global_.offwidth, scene.model.vis.global_.offheight
-        if not (16 <= width <= offw and 16 <= height <= offh):
-            raise InvalidArgumentError(
-                f"frame {width}x{height} must be between 16x16 and the model's offscreen buffer {offw}x{offh}"
-            )
-        if mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
-            cams = [scene.model.camera(i).name for i in range(scene.model.ncam)]
-            raise InvalidArgumentError(f"no camera {camera!r}; the scene has {cams}")
-        self.scene, self.camera = scene, camera
-        self.width, self.height = int(width), int(height)
-        self._renderer = mujoco.Renderer(scene.model, height=height, width=width, max_geom=20000)
-        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = bool(shadows)
-        self._text: str | None = None
-        self._text_raster: _TextRaster | None = None
-
-    def __enter__(self) -> SceneRenderer:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
-
-    def close(self) -> None:
-        self._renderer.close()
+    def __init__(self, scn: mujoco.MjvScene) -> None:
+        self.scn = scn
 
     def _add(self, gtype: mujoco.mjtGeom, size, pos, rgba) -> mujoco.MjvGeom | None:
-        scn = self._renderer.scene
+        scn = self.scn
         if scn.ngeom >= scn.maxgeom:
             return None
         geom = scn.geoms[scn.ngeom]
@@ -152,11 +111,6 @@ class SceneRenderer:
             geom.emission = 0.4  # stays bright whatever the lighting
             geom.castshadow = 0  # an overlay, not a thing in the scene
 
-    def draw_text(self, text: str) -> None:
-        """One line of ``text`` at the frame's top-left, white on a translucent black box; it is
-        composited onto the pixels by ``pixels()`` (see ``_TextRaster``), not part of the scene."""
-        self._text = str(text)
-
     def draw_grasps(self, grasps: Sequence[GraspCandidate]) -> None:
         """Each candidate as the outline of the open gripper at its grasp pose (palm, fingers,
         fingertips), best drawn last so it stays on top, coloured by ``grasp_rgba``."""
@@ -165,6 +119,61 @@ class SceneRenderer:
             c = grasps[rank]
             for outline in gripper_outline(c.pose, c.open_aperture_m):
                 self._polyline(outline, grasp_rgba(c, rank, n), width=3.0 if rank == 0 else 1.5)
+
+
+class SceneRenderer(SceneDrawer):
+    """Context-managed offscreen renderer of a scene from its ``front`` camera.
+
+    >>> with SceneRenderer(scene, width=640, height=480) as r:
+    ...     rgb = r.render(data, features=features)   # (480, 640, 3) uint8
+
+    Custom overlays: ``update(data)``, then ``draw_*`` calls, then ``pixels()``. ``shadows=False``
+    skips the shadow pass (the model's 4096 px shadow map): about 3x faster on CPU Mesa.
+    """
+
+    def __init__(
+        self,
+        scene: Scene,
+        *,
+        width: int = 640,
+        height: int = 480,
+        camera: str = "front",
+        shadows: bool = True,
+    ) -> None:
+        offw, offh = scene.model.vis.global_.offwidth, scene.model.vis.global_.offheight
+        if not (16 <= width <= offw and 16 <= height <= offh):
+            raise InvalidArgumentError(
+                f"frame {width}x{height} must be between 16x16 and the model's offscreen buffer {offw}x{offh}"
+            )
+        if mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
+            cams = [scene.model.camera(i).name for i in range(scene.model.ncam)]
+            raise InvalidArgumentError(f"no camera {camera!r}; the scene has {cams}")
+        self.scene, self.camera = scene, camera
+        self.width, self.height = int(width), int(height)
+        self._renderer = mujoco.Renderer(scene.model, height=height, width=width, max_geom=20000)
+        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = bool(shadows)
+        super().__init__(self._renderer.scene)
+        self._text: str | None = None
+        self._text_raster: _TextRaster | None = None
+
+    def __enter__(self) -> SceneRenderer:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    def close(self) -> None:
+        self._renderer.close()
+
+    def draw_text(self, text: str) -> None:
+        """One line of ``text`` at the frame's top-left, white on a translucent black box; it is
+        composited onto the pixels by ``pixels()`` (see ``_TextRaster``), not part of the scene."""
+        self._text = str(text)
 
     def render(
         self,

@@ -36,8 +36,7 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from types import SimpleNamespace
-from typing import IO, Any, cast
+from typing import IO, Any
 
 import mujoco
 import numpy as np
@@ -45,7 +44,7 @@ import numpy as np
 from mjassist.assist import Mode
 from mjassist.errors import InvalidArgumentError, MjassistError
 from mjassist.outline import body_pose
-from mjassist.render import OVERLAY_Y_M, SceneRenderer, grasp_rgba, gripper_outline
+from mjassist.render import OVERLAY_Y_M, SceneDrawer, grasp_rgba, gripper_outline
 from mjassist.teleop_trial import KEYMAP, Action, HeldKeys, TeleopTrial, keymap_text, overlay_columns
 from mjassist.trial import TrialSetup
 from mjassist.trial_log import TrialLog
@@ -76,25 +75,13 @@ class NoDisplayError(MjassistError):
     """The viewer needs a display (X11 or Wayland); none is set."""
 
 
-class _UserScene(SceneRenderer):
-    """SceneRenderer's overlay primitives (``draw_polyline``, ``draw_arrow``, ...) drawing into
-    another ``MjvScene``, here the viewer's user scene; it has no offscreen renderer of its own."""
-
-    def __init__(self, scn: mujoco.MjvScene) -> None:  # no super().__init__: no GL context
-        self._renderer = cast(Any, SimpleNamespace(scene=scn))
-        self.scn = scn
-
-    def close(self) -> None:
-        pass
-
-
 class _Overlay:
     """The trial's overlays in the viewer's user scene, as ``TrialRenderer`` draws them in videos:
     every candidate and trajectory once (static), then each frame the target's outline, the
     selected candidate highlighted and the user's input arrow."""
 
     def __init__(self, scn: mujoco.MjvScene, setup: TrialSetup) -> None:
-        self.draw, bank = _UserScene(scn), setup.plan.bank
+        self.draw, bank = SceneDrawer(scn), setup.plan.bank
         self.outlines = [gripper_outline(g.pose, g.open_aperture_m) for g in bank.grasps]
         self.paths = [_corners(bank.states[k, : bank.lengths[k], :2]) for k in range(len(bank))]
         scn.ngeom = 0
