@@ -60,7 +60,7 @@ from mjassist.video import (
     TARGET_RGBA,
     TRAJECTORY_PX,
     USER_RGBA,
-    _corners,
+    path_corners,
 )
 
 log = logging.getLogger(__name__)
@@ -83,7 +83,7 @@ class _Overlay:
     def __init__(self, scn: mujoco.MjvScene, setup: TrialSetup) -> None:
         self.draw, bank = SceneDrawer(scn), setup.plan.bank
         self.outlines = [gripper_outline(g.pose, g.open_aperture_m) for g in bank.grasps]
-        self.paths = [_corners(bank.states[k, : bank.lengths[k], :2]) for k in range(len(bank))]
+        self.paths = [path_corners(bank.states[k, : bank.lengths[k], :2]) for k in range(len(bank))]
         scn.ngeom = 0
         for k, (outline, path) in enumerate(zip(self.outlines, self.paths, strict=True)):
             rgba = grasp_rgba(bank.grasps[k], k, len(bank))

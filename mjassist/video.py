@@ -79,7 +79,7 @@ class TrialRenderer:
         self._data = mujoco.MjData(log.scene.model)  # private: replayed, never the trial's own
         bank = log.plan.bank
         self._outlines = [gripper_outline(g.pose, g.open_aperture_m) for g in bank.grasps]
-        self._paths = [_corners(bank.states[k, : bank.lengths[k], :2]) for k in range(len(bank))]
+        self._paths = [path_corners(bank.states[k, : bank.lengths[k], :2]) for k in range(len(bank))]
         self._rgba = [grasp_rgba(g, k, len(bank)) for k, g in enumerate(bank.grasps)]
         self._px = max(1.0, height / 480.0)
         self._event_times = np.array([e.time_s for e in log.events], float)
@@ -247,7 +247,7 @@ def render_trial(
     return path
 
 
-def _corners(points: NDArray[np.float64], tol_m: float = 1e-5) -> NDArray[np.float64]:
+def path_corners(points: NDArray[np.float64], tol_m: float = 1e-5) -> NDArray[np.float64]:
     """The polyline ``points`` (k, 2) without its interior points that lie on a straight run (within
     ``tol_m`` of the line through their neighbours): the same drawing with far fewer segments."""
     if len(points) <= 2:
