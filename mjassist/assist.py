@@ -212,19 +212,17 @@ class Assistant:
             events.append("switch")
         # The phase waypoint is where the user's input leads within one step, so the deviation to
         # correct is the predicted one (the x_hat of the selection cost), not the current one.
-        predicted = pose[:2] + user.velocity * self.dt_s
         velocity = user.velocity
         if self.mode is Mode.BAYES:
-            waypoints = self.bank.states[self._rows, est.phase, :2]
             w = self.pull * est.belief * self._basin(est.distance_m)
             gain = self.gains.k_pos[np.minimum(est.steps_to_go, len(self.gains) - 1)]
             weight = float(w.sum())
-            velocity = velocity - (w * gain) @ (predicted - waypoints)
+            pull = (w * gain) @ est.offset
+            velocity = velocity - np.array([pull.real, pull.imag])
         else:  # only the selected candidate acts: scalars, not the whole bank
             phase = int(est.phase[sel])
-            feedback = -float(self.gains.gain(int(est.steps_to_go[sel]))) * (
-                predicted - self.bank.states[sel, phase, :2]
-            )
+            e = est.offset[sel]
+            feedback = -float(self.gains.gain(int(est.steps_to_go[sel]))) * np.array([e.real, e.imag])
             d = float(est.distance_m[sel]) / self.basin_m
             basin = math.exp(-0.5 * d * d) if d < BASIN_CUTOFF else 0.0
             if self.mode is Mode.BLEND:

@@ -61,7 +61,8 @@ CORRECTED_COST = SelectionCost()
 class IntentEstimate:
     """One step's estimate over m candidates: ``costs`` (m,), ``belief`` (m,) (one-hot of the
     selection for the greedy modes), ``selected`` (-1 for none), ``phase`` (m,) waypoint index,
-    ``steps_to_go`` (m,), ``distance_m`` (m,) from the prediction to each phase waypoint."""
+    ``steps_to_go`` (m,), ``distance_m`` (m,) from the prediction to each phase waypoint and
+    ``offset`` (m,) that displacement itself, prediction minus waypoint, as x + i z (m)."""
 
     costs: FloatArray
     belief: FloatArray
@@ -69,6 +70,7 @@ class IntentEstimate:
     phase: IntArray
     steps_to_go: IntArray
     distance_m: FloatArray
+    offset: NDArray[np.complex128]
 
 
 class IntentEstimator:
@@ -111,9 +113,18 @@ class IntentEstimator:
         self._offsets = np.arange(-PHASE_WINDOW, PHASE_WINDOW + 1)
         t = bank.states.shape[1]
         self._base = self._rows * t
-        self._x, self._z, self._theta = (bank.states[..., i].ravel().copy() for i in range(3))
-        self._vx, self._vz = (bank.velocities[..., i].ravel().copy() for i in range(2))
-        self._corner = np.array([-1, 0, 1])
+        self._theta = bank.states[..., 2].ravel().copy()
+        # Positions and velocities as complex x + i z, padded by PAD copies of each end (the bank
+        # already repeats a trajectory's last waypoint after its end), flattened: a window around
+        # the phase is then one gather with no clipping, and this runs every control step.
+        pad = PHASE_WINDOW + 1
+        xz = bank.states[..., 0] + 1j * bank.states[..., 1]
+        uv = bank.velocities[..., 0] + 1j * bank.velocities[..., 1]
+        self._p = np.pad(xz, ((0, 0), (pad, pad)), mode="edge").ravel()
+        self._v = np.pad(uv, ((0, 0), (pad, pad)), mode="edge").ravel()
+        start = self._rows * (t + 2 * pad) + pad  # flat index of each trajectory's waypoint 0
+        self._window = start[:, None] + self._offsets  # (m, 2W + 1) around phase 0
+        self._corner = start[:, None] + np.array([-1, 0, 1])
         self._one_hot = np.eye(m)
         self._one_hot.setflags(write=False)
         self.phase = np.zeros(m, np.int64)
@@ -135,22 +146,20 @@ class IntentEstimator:
         bank = self.bank
         if len(bank) == 0:
             empty = np.zeros(0)
-            return IntentEstimate(empty, empty, -1, np.zeros(0, np.int64), np.zeros(0, np.int64), empty)
-        # Flat (m * T,) arrays and integer offsets: gathers on them cost a fraction of 2-D
-        # fancy indexing, and this runs every control step over every candidate.
-        px = pose[0] + user_velocity[0] * bank.dt_s
-        pz = pose[1] + user_velocity[1] * bank.dt_s
-        idx = np.minimum(np.maximum(self.phase[:, None] + self._offsets, 0), self._last[:, None])
-        flat = idx + self._base[:, None]
-        d2 = (self._x[flat] - px) ** 2 + (self._z[flat] - pz) ** 2
+            none = np.zeros(0, np.int64)
+            return IntentEstimate(empty, empty, -1, none, none, empty, np.zeros(0, np.complex128))
+        predicted = complex(pose[0] + user_velocity[0] * bank.dt_s, pose[1] + user_velocity[1] * bank.dt_s)
+        d = self._p[self._window + self.phase[:, None]] - predicted
+        d2 = np.square(d.real) + np.square(d.imag)
         best = d2.argmin(axis=1)
-        self.phase = idx[self._rows, best]
         dist2 = d2[self._rows, best]
+        # Ties with the padding before waypoint 0 resolve to the padding: clip to 0 (the padding
+        # after the end ties with the real end, which argmin finds first).
+        self.phase = np.maximum(self.phase + self._offsets[best], 0)
         # A user turns a corner (onto the approach) a step early or late: compare the input with
         # the trajectory's velocity at the phase and its two neighbours and keep the closest.
-        near = np.minimum(np.maximum(self.phase[:, None] + self._corner, 0), self._last[:, None])
-        near += self._base[:, None]
-        vel2 = (self._vx[near] - user_velocity[0]) ** 2 + (self._vz[near] - user_velocity[1]) ** 2
+        dv = self._v[self._corner + self.phase[:, None]] - complex(user_velocity[0], user_velocity[1])
+        vel2 = np.square(dv.real) + np.square(dv.imag)
         steps = self._last - self.phase
         c = self.cost
         pos = c.q_pos * dist2
@@ -167,7 +176,8 @@ class IntentEstimator:
         else:
             self.selected = int(costs.argmin())
             self.belief = self._one_hot[self.selected]  # read-only rows: no copy per step
-        return IntentEstimate(costs, self.belief, self.selected, self.phase, steps, np.sqrt(dist2))
+        offset = -d[self._rows, best]
+        return IntentEstimate(costs, self.belief, self.selected, self.phase, steps, np.sqrt(dist2), offset)
 
     def select(self, k: int) -> None:
         """Override the selection (the assistant does when the hand rests on candidate k's grasp)."""
