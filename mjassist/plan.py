@@ -10,9 +10,13 @@ from typing import Any
 import numpy as np
 
 from mjassist.assist import Assistant, Mode
+from mjassist.contact_model import ContactModel
+from mjassist.features import SurfaceFeatures, scan
+from mjassist.generate import DEFAULT_SAMPLES, generate_grasps
 from mjassist.grasps import GraspCandidate
 from mjassist.lqr import PAPER_SCHEDULE, CostSchedule, GainTable, solve_gains
 from mjassist.scene import Scene
+from mjassist.select import DEFAULT_MAX_CANDIDATES
 from mjassist.trajectory import CONTROL_DT_S, REACH_SPEED_M_S, Rejection, TrajectoryBank, plan_trajectories
 
 
@@ -28,6 +32,15 @@ class AssistancePlan:
     def assistant(self, mode: Mode | str = Mode.GREEDY, **options: Any) -> Assistant:
         """An ``Assistant`` on this plan (options as ``Assistant``)."""
         return Assistant(self.bank, mode, gains=self.gains, **options)
+
+    @property
+    def objects(self) -> list[int]:
+        """Ids of the objects with at least one planned grasp, ascending."""
+        return sorted({g.object_id for g in self.bank.grasps} - {-1})
+
+    def best_candidate_of(self, object_id: int) -> int:
+        """Index in the bank of the best-ranked candidate on ``object_id`` (-1 if none)."""
+        return next((k for k, g in enumerate(self.bank.grasps) if g.object_id == object_id), -1)
 
 
 def plan_assistance(
@@ -52,3 +65,23 @@ def plan_assistance(
     )
     gains = solve_gains(schedule, dt_s, bank.states.shape[1])
     return AssistancePlan(bank, gains, rejections)
+
+
+def sense_and_plan(
+    scene: Scene,
+    contact: ContactModel,
+    *,
+    seed: int,
+    verify: bool = True,
+    n_samples: int = DEFAULT_SAMPLES,
+    max_candidates: int = DEFAULT_MAX_CANDIDATES,
+    dt_s: float = CONTROL_DT_S,
+) -> tuple[SurfaceFeatures, AssistancePlan]:
+    """Scan ``scene``, generate grasps from ``contact`` (with ``verify``, keep only those that
+    held in physics) and plan the assistance to them: what a trial and a task episode start from."""
+    features = scan(scene)
+    grasps = generate_grasps(
+        scene, features, contact, seed=seed, n_samples=n_samples, max_candidates=max_candidates, verify=verify
+    )
+    usable = [g for g in grasps if not verify or (g.verification is not None and g.verification.ok)]
+    return features, plan_assistance(scene, usable, dt_s=dt_s)

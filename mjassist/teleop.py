@@ -282,7 +282,7 @@ def _next_target(setup: TrialSetup) -> TrialSetup:
     objects = sorted({g.object_id for g in setup.plan.bank.grasps} - {-1})
     later = [o for o in objects if o > setup.target_object]
     target = (later or objects)[0]
-    return dataclasses.replace(setup, target_object=target, intended=setup.best_candidate_of(target))
+    return dataclasses.replace(setup, target_object=target, intended=setup.plan.best_candidate_of(target))
 
 
 def _numbered(path: Path, k: int) -> Path:
@@ -390,20 +390,11 @@ def cmd_teleop(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m mjassist.teleop [options]`` is ``mjassist teleop [options]``."""
-    parser = argparse.ArgumentParser(prog="mjassist", description="Teleoperate in the MuJoCo viewer.")
-    parser.add_argument("-v", "--verbose", action="store_true", help="log progress (INFO)")
-    add_parser(parser.add_subparsers(dest="command", required=True, metavar="COMMAND"))
+    from mjassist.cli import main as cli_main
+
     argv = list(sys.argv[1:] if argv is None else argv)
     flags = [a for a in argv if a in ("-v", "--verbose")]
-    args = parser.parse_args([*flags, "teleop", *(a for a in argv if a not in flags)])
-    logging.basicConfig(
-        level=logging.INFO if args.verbose else logging.WARNING, format="%(name)s: %(message)s"
-    )
-    try:
-        return int(args.func(args))
-    except MjassistError as err:
-        print(f"mjassist teleop: error: {err}", file=sys.stderr)
-        return 2
+    return cli_main([*flags, "teleop", *(a for a in argv if a not in flags)])
 
 
 if __name__ == "__main__":

@@ -18,12 +18,11 @@ import numpy as np
 from mjassist.assist import Assistant, Mode, UserInput
 from mjassist.contact_model import ContactModel
 from mjassist.errors import InvalidArgumentError, SceneError
-from mjassist.features import SurfaceFeatures, scan
-from mjassist.generate import generate_grasps
+from mjassist.features import SurfaceFeatures
 from mjassist.gripper import FINGERTIP_GEOMS
 from mjassist.operators import KEYPAD_TURN_RAD_S, STOP, KeyInput, Observation, Operator
 from mjassist.physics import check_health
-from mjassist.plan import AssistancePlan, plan_assistance
+from mjassist.plan import AssistancePlan, sense_and_plan
 from mjassist.scene import Scene
 from mjassist.trial_log import Event, TrialLog
 
@@ -54,13 +53,6 @@ class TrialSetup:
     def intended_pose(self) -> np.ndarray:
         return self.plan.bank.grasps[self.intended].pose
 
-    def best_candidate_of(self, object_id: int) -> int:
-        """Index in the bank of the best-ranked candidate on ``object_id`` (-1 if none)."""
-        for k, g in enumerate(self.plan.bank.grasps):
-            if g.object_id == object_id:
-                return k
-        return -1
-
     @classmethod
     def prepare(
         cls,
@@ -79,11 +71,8 @@ class TrialSetup:
         for attempt in range(SETUP_ATTEMPTS):
             scene_seed = seed + 100_003 * attempt
             scene = Scene.generate(scene_seed, n_objects)
-            features = scan(scene)
-            grasps = generate_grasps(scene, features, contact, seed=scene_seed, verify=verify)
-            usable = [g for g in grasps if not verify or (g.verification is not None and g.verification.ok)]
-            plan = plan_assistance(scene, usable)
-            objects = sorted({g.object_id for g in plan.bank.grasps} - {-1})
+            features, plan = sense_and_plan(scene, contact, seed=scene_seed, verify=verify)
+            objects = plan.objects
             if target is not None:
                 if target not in objects:
                     raise InvalidArgumentError(
@@ -93,8 +82,7 @@ class TrialSetup:
             if objects:
                 rng = np.random.default_rng(scene_seed)
                 chosen = int(objects[int(rng.integers(len(objects)))])
-                setup = cls(scene, features, plan, chosen, -1, scene_seed)
-                return cls(scene, features, plan, chosen, setup.best_candidate_of(chosen), scene_seed)
+                return cls(scene, features, plan, chosen, plan.best_candidate_of(chosen), scene_seed)
         raise SceneError(f"no scene from seed {seed} had a plannable grasp in {SETUP_ATTEMPTS} tries")
 
 

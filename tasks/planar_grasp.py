@@ -56,10 +56,9 @@ from mjassist import se2
 from mjassist.assist import Assistant, Mode, StepInfo
 from mjassist.contact_model import ContactModel
 from mjassist.errors import InvalidArgumentError, InvalidTypeError, SceneError
-from mjassist.features import scan
-from mjassist.generate import DEFAULT_SAMPLES, generate_grasps
+from mjassist.generate import DEFAULT_SAMPLES
 from mjassist.operators import KEYPAD_SPEED_M_S
-from mjassist.plan import plan_assistance
+from mjassist.plan import sense_and_plan
 from mjassist.resources import model_file
 from mjassist.scene import MAX_OBJECTS, Scene
 from mjassist.trajectory import CONTROL_DT_S
@@ -163,28 +162,23 @@ class _GraspTask(base.Task):
             except SceneError as err:
                 log.debug("scene seed %d rejected: %s", seed, err)
                 continue
-            features = scan(scene)
-            grasps = generate_grasps(
+            features, plan = sense_and_plan(
                 scene,
-                features,
                 self._contact,
                 seed=seed,
+                verify=self.verify,
                 n_samples=self.n_samples,
                 max_candidates=MAX_CANDIDATES,
-                verify=self.verify,
+                dt_s=self.control_timestep,
             )
-            usable = [
-                g for g in grasps if not self.verify or (g.verification is not None and g.verification.ok)
-            ]
-            plan = plan_assistance(scene, usable, dt_s=self.control_timestep)
-            objects = sorted({g.object_id for g in plan.bank.grasps} - {-1})
+            objects = plan.objects
             if not objects:
                 log.debug("scene seed %d has no planned grasp on an object", seed)
                 continue
             target, intended = -1, -1
             if self.targeted:
                 target = int(objects[self.random.randint(len(objects))])
-                intended = next(k for k, g in enumerate(plan.bank.grasps) if g.object_id == target)
+                intended = plan.best_candidate_of(target)
             return Episode(scene, features, plan, target, intended, seed, time.perf_counter() - t0)
         raise SceneError(
             f"no scene of {self.n_objects} objects had a planned grasp in {SETUP_ATTEMPTS} draws; "
