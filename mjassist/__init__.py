@@ -44,7 +44,6 @@ from mjassist.operators import (
 )
 from mjassist.plan import AssistancePlan, plan_assistance
 from mjassist.query import QueryDensity
-from mjassist.recording import TrialRecording, record_trial
 from mjassist.scene import MAX_OBJECTS, Scene
 from mjassist.select import GraspSet
 from mjassist.sensing import RangeScan, range_scan
@@ -53,17 +52,27 @@ from mjassist.trajectory import TrajectoryBank, plan_trajectories
 from mjassist.trial import TrialSetup, run_trial
 from mjassist.trial_log import Event, TrialLog
 from mjassist.verify import verify_grasp, verify_grasps
-from mjassist.video import TrialRenderer, render_trial, trial_frames
 
 __version__ = "0.1.0"
 
 
-def __getattr__(name: str) -> object:
-    # mjassist.tasks imports dm_control, which costs a second: load it only when asked for.
-    if name == "tasks":
-        import importlib
+_LAZY = {
+    # rerun (0.3 s to import) and dm_control (a second) load only when asked for.
+    "record_trial": "mjassist.recording",
+    "TrialRecording": "mjassist.recording",
+    "render_trial": "mjassist.video",
+    "trial_frames": "mjassist.video",
+    "TrialRenderer": "mjassist.video",
+}
 
+
+def __getattr__(name: str) -> object:
+    import importlib
+
+    if name == "tasks":
         return importlib.import_module("mjassist.tasks")
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'mjassist' has no attribute {name!r}")
 
 
