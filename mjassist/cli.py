@@ -1,68 +1,253 @@
-"""The ``mjassist`` command line. The library never parses flags; this module only does."""
+"""The ``mjassist`` command line. The library never parses flags; this module only does.
+
+Every argument is validated while parsing (before any scene is built or file written); bad
+input prints one line and exits with 2, Ctrl-C prints one line saying what was written and
+exits with 130. The parser imports nothing heavy, so ``mjassist --help`` answers at once.
+"""
 
 from __future__ import annotations
 
 import argparse
 import logging
+import math
+import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
+from mjassist._version import __version__
 from mjassist.errors import MjassistError
-from mjassist.scene import Scene
+from mjassist.names import DEFAULT_MODES, GRASP_METHODS, MAX_OBJECTS, MODES, OPERATORS
 
 log = logging.getLogger("mjassist")
 
+MAX_SEED = 2**31 - 1
+MAX_TIMEOUT_S = 3600.0
+MAX_CANDIDATES = 1000
+MIN_SIZE_PX = 16
 
-def _add_scene_source(parser: argparse.ArgumentParser) -> None:
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors and an epilog built only when help is shown."""
+
+    epilog_factory: Callable[[], str] | None = None
+
+    def format_help(self) -> str:
+        if self.epilog_factory is not None:
+            self.epilog = self.epilog_factory()
+        return super().format_help()
+
+    def error(self, message: str) -> Any:  # argparse's signature is NoReturn
+        self.exit(2, f"{self.prog}: error: {_one_line(message)} (see {self.prog} --help)\n")
+
+
+class Outputs:
+    """The files a command has finished writing, for the line printed if it is interrupted."""
+
+    def __init__(self) -> None:
+        self.files: list[Path] = []
+        self.partial: list[str] = []
+
+    def add(self, path: Path) -> Path:
+        self.files.append(path)
+        return path
+
+    def describe(self) -> str:
+        parts = [str(p) for p in self.files] + self.partial
+        return "wrote " + ", ".join(parts) if parts else "nothing was written"
+
+
+# -- argument types: each raises argparse.ArgumentTypeError naming the value and the range ----
+
+
+def int_in(lo: int, hi: int) -> Callable[[str], int]:
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f"{value} is out of range; give {lo}..{hi}")
+        return value
+
+    parse.__name__ = "integer"
+    return parse
+
+
+def float_in(lo: float, hi: float, *, unit: str = "") -> Callable[[str], float]:
+    """A finite float in (lo, hi]."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        if not (math.isfinite(value) and lo < value <= hi):
+            raise argparse.ArgumentTypeError(
+                f"{text} is out of range; give a number in ({lo:g}, {hi:g}]{unit}"
+            )
+        return value
+
+    parse.__name__ = "number"
+    return parse
+
+
+def max_workers() -> int:
+    return 4 * (os.cpu_count() or 1)
+
+
+def workers(text: str) -> int:
+    return int_in(1, max_workers())(text)
+
+
+def scene_file(text: str) -> Path:
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text} is a folder; give an MJCF .xml file of planar objects")
+    if not path.is_file():
+        raise argparse.ArgumentTypeError(f"{text} does not exist; give an MJCF .xml file of planar objects")
+    return path
+
+
+def suffixed(*suffixes: str) -> Callable[[str], Path]:
+    def parse(text: str) -> Path:
+        path = Path(text)
+        if path.suffix.lower() not in suffixes:
+            shown = f"extension {path.suffix}" if path.suffix else "no extension"
+            raise argparse.ArgumentTypeError(
+                f"{text} has {shown}; give a file ending in {' or '.join(suffixes)}"
+            )
+        return path
+
+    parse.__name__ = "file name"
+    return parse
+
+
+SEED = int_in(0, MAX_SEED)
+OBJECTS = int_in(1, MAX_OBJECTS)
+TIMEOUT = float_in(0.0, MAX_TIMEOUT_S, unit=" s")
+
+
+# -- shared argument groups ----------------------------------------------------------------
+
+
+def _add_scene_source(p: argparse.ArgumentParser, *, seed: int = 0, objects: int = 8) -> None:
     """``--seed``/``--objects`` for procedural clutter, or ``--scene FILE.xml`` for a user's own."""
-    from mjassist.scene import MAX_OBJECTS
-
-    parser.add_argument("--seed", type=int, default=0, help="procedural scene seed (default 0)")
-    parser.add_argument(
-        "--objects", type=int, default=8, help=f"number of objects, 1..{MAX_OBJECTS} (default 8)"
+    p.add_argument("--seed", type=SEED, default=seed, help=f"scene seed, 0..{MAX_SEED} (default {seed})")
+    p.add_argument(
+        "--objects",
+        type=OBJECTS,
+        default=objects,
+        help=f"number of objects, 1..{MAX_OBJECTS} (default {objects})",
     )
-    parser.add_argument(
+    p.add_argument(
         "--scene",
-        type=Path,
+        type=scene_file,
         default=None,
         metavar="FILE.xml",
         help="an MJCF file of planar-constrained objects to use instead of procedural clutter",
     )
 
 
-def load_scene(args: argparse.Namespace) -> Scene:
+def _add_size(p: argparse.ArgumentParser, width: int, height: int, what: str) -> None:
+    from mjassist.resources import offscreen_size
+
+    w_max, h_max = offscreen_size()
+    p.add_argument(
+        "--width", type=int_in(MIN_SIZE_PX, w_max), default=width, help=f"{what} width (default {width})"
+    )
+    p.add_argument(
+        "--height", type=int_in(MIN_SIZE_PX, h_max), default=height, help=f"{what} height (default {height})"
+    )
+
+
+def _add_trial_options(p: argparse.ArgumentParser, *, seed: int, objects: int) -> None:
+    _add_scene_source(p, seed=seed, objects=objects)
+    p.add_argument("--mode", choices=MODES, default="bayes", help="arbitration (default bayes)")
+    p.add_argument(
+        "--operator", choices=OPERATORS, default="participant", help="who drives (default participant)"
+    )
+    p.add_argument(
+        "--participant", type=int_in(0, 10**6), default=0, help="simulated participant number (default 0)"
+    )
+    p.add_argument(
+        "--target",
+        type=int_in(0, 10**6),
+        default=None,
+        help="target object id (default: drawn from the seed)",
+    )
+    p.add_argument(
+        "--timeout", type=TIMEOUT, default=20.0, help="seconds before a trial gives up (default 20)"
+    )
+    p.add_argument("--out", type=Path, default=None, metavar="DIR")
+    _add_size(p, 640, 480, "video")
+
+
+# -- commands --------------------------------------------------------------------------------
+
+
+def load_scene(args: argparse.Namespace):  # type: ignore[no-untyped-def]
+    from mjassist.scene import Scene
 
     if args.scene is not None:
         return Scene.from_mjcf(args.scene)
     return Scene.generate(args.seed, args.objects)
 
 
-def cmd_scene(args: argparse.Namespace) -> int:
+def _even_size(args: argparse.Namespace) -> None:
+    from mjassist.errors import InvalidArgumentError
+
+    if args.width % 2 or args.height % 2:
+        raise InvalidArgumentError(
+            f"video width and height must be even (H.264); got {args.width}x{args.height}"
+        )
+
+
+def cmd_scene(args: argparse.Namespace, outputs: Outputs) -> int:
     from mjassist.features import scan
+    from mjassist.outputs import atomic_path, check_out_file
     from mjassist.render import SceneRenderer, save_png
 
+    out = check_out_file(args.out if args.out is not None else Path("out/scene/scene.png"), (".png",))
     scene = load_scene(args)
     features = scan(scene)
-    out = args.out if args.out is not None else Path("out/scene/scene.png")
     with SceneRenderer(scene, width=args.width, height=args.height) as renderer:
         rgb = renderer.render(scene.new_data(), features=features)
-    save_png(out, rgb)
+    with atomic_path(out) as tmp:
+        save_png(tmp, rgb)
+    outputs.add(out)
     seen = len({int(i) for i in features.object_id if i >= 0})
     print(f"{scene.summary()}; {len(features)} surface features on {seen} objects; wrote {out}")
     return 0
 
 
-def cmd_grasps(args: argparse.Namespace) -> int:
-    import json
+def scene_record(scene: Any) -> dict[str, object]:
+    """The scene's source, seed and objects, as results files record them."""
+    return {
+        "source": scene.source,
+        "seed": scene.seed,
+        "objects": [
+            {"id": o.id, "name": o.name, "shape": o.shape.value, "pose": o.pose.tolist()}
+            for o in scene.objects
+        ],
+    }
 
+
+def cmd_grasps(args: argparse.Namespace, outputs: Outputs) -> int:
     from mjassist.antipodal import antipodal_grasps
     from mjassist.contact_model import ContactModel
+    from mjassist.demo import available_demos
+    from mjassist.errors import InvalidArgumentError
     from mjassist.features import scan
     from mjassist.generate import generate_grasps
+    from mjassist.outputs import atomic_path, check_out_dir, write_json
+    from mjassist.provenance import versions
     from mjassist.render import SceneRenderer, save_png
 
-    out = args.out if args.out is not None else Path("out/grasps")
+    if args.method == "kde" and args.demo not in available_demos():
+        raise InvalidArgumentError(f"unknown demonstration {args.demo!r}; available: {available_demos()}")
+    out = check_out_dir(args.out if args.out is not None else Path("out/grasps"))
     contact = ContactModel.from_demo(args.demo) if args.method == "kde" else None
     scene = load_scene(args)
     features = scan(scene)
@@ -72,21 +257,17 @@ def cmd_grasps(args: argparse.Namespace) -> int:
     else:
         grasps = antipodal_grasps(scene, features, **common)
     report = {
-        "scene": {
-            "source": scene.source,
-            "seed": scene.seed,
-            "objects": [
-                {"id": o.id, "name": o.name, "shape": o.shape.value, "pose": o.pose.tolist()}
-                for o in scene.objects
-            ],
-        },
+        "scene": scene_record(scene),
         "demo": args.demo if contact is not None else None,
         **grasps.to_dict(),
+        "versions": versions(),
     }
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "candidates.json").write_text(json.dumps(report, indent=2))
+    outputs.add(write_json(out / "candidates.json", report))
     with SceneRenderer(scene, width=args.width, height=args.height, camera="workspace") as renderer:
-        save_png(out / "candidates.png", renderer.render(scene.new_data(), grasps=grasps.candidates))
+        rgb = renderer.render(scene.new_data(), grasps=grasps.candidates)
+    with atomic_path(out / "candidates.png") as tmp:
+        save_png(tmp, rgb)
+    outputs.add(out / "candidates.png")
     verified = f", {report['n_verified']} verified in physics" if args.verify else ""
     objects = len({c.object_id for c in grasps} - {-1})
     print(
@@ -96,7 +277,9 @@ def cmd_grasps(args: argparse.Namespace) -> int:
     return 0
 
 
-def _trial_report(log, m, args: argparse.Namespace) -> dict[str, object]:
+def _trial_report(log: Any, m: Any, args: argparse.Namespace) -> dict[str, object]:
+    from mjassist.provenance import versions
+
     return {
         "scene": log.scene.source,
         "scene_seed": int(log.scene.seed) if log.scene.seed is not None else None,
@@ -109,50 +292,55 @@ def _trial_report(log, m, args: argparse.Namespace) -> dict[str, object]:
         "candidates": len(log.plan.bank),
         "metrics": m.as_dict(),
         "events": [{"time_s": e.time_s, "kind": e.kind, "detail": e.detail} for e in log.events],
+        "versions": versions(),
     }
 
 
-def cmd_trial(args: argparse.Namespace) -> int:
-    import json
-
+def cmd_trial(args: argparse.Namespace, outputs: Outputs) -> int:
     import numpy as np
 
     from mjassist.metrics import metrics
     from mjassist.operators import ParticipantParams
+    from mjassist.outputs import atomic_path, check_out_dir, write_json
     from mjassist.study import make_operator
     from mjassist.trial import TrialSetup, run_trial
 
-    out = args.out if args.out is not None else Path(f"out/{args.command}")
-    setup = TrialSetup.prepare(args.seed, args.objects, target=args.target)
+    if args.video:
+        _even_size(args)
+    out = check_out_dir(args.out if args.out is not None else Path(f"out/{args.command}"))
+    if args.scene is not None:
+        setup = TrialSetup.prepare(args.seed, target=args.target, scene=load_scene(args))
+    else:
+        setup = TrialSetup.prepare(args.seed, args.objects, target=args.target)
     params = ParticipantParams.draw(np.random.default_rng([0, args.participant]))
     operator = make_operator(args.operator, setup, args.mode, params, np.random.default_rng(args.participant))
     log = run_trial(setup, args.mode, operator, timeout_s=args.timeout)
     m = metrics(log)
-    out.mkdir(parents=True, exist_ok=True)
-    report = _trial_report(log, m, args)
-    written = ["trial.json"]
+    written = [outputs.add(write_json(out / "trial.json", _trial_report(log, m, args)))]
     if args.video:
         from mjassist.video import render_trial
 
-        render_trial(log, out / "trial.mp4", width=args.width, height=args.height)
-        written.append("trial.mp4")
+        with atomic_path(out / "trial.mp4") as tmp:
+            render_trial(log, tmp, width=args.width, height=args.height)
+        written.append(outputs.add(out / "trial.mp4"))
     if args.rerun:
         from mjassist.recording import record_trial
 
-        record_trial(log, out / "trial.rrd")
-        written.append("trial.rrd")
-    (out / "trial.json").write_text(json.dumps(report, indent=2, allow_nan=True))
+        with atomic_path(out / "trial.rrd") as tmp:
+            record_trial(log, tmp)
+        written.append(outputs.add(out / "trial.rrd"))
     verdict = "succeeded" if m.success else f"failed ({m.outcome})"
     print(
         f"{setup.scene.summary()}; {args.mode} trial by {log.operator} on object {log.target_object} "
         f"{verdict}: error {m.position_error_mm:.1f} mm / {m.orientation_error_deg:.1f} deg, "
         f"time {m.execution_time_s:.2f} s, {m.key_presses} key presses, {m.intent_switches} intent "
-        f"switches; wrote {', '.join(written)} in {out}"
+        f"switches; wrote {', '.join(p.name for p in written)} in {out}"
     )
     return 0
 
 
-def cmd_study(args: argparse.Namespace) -> int:
+def cmd_study(args: argparse.Namespace, outputs: Outputs) -> int:
+    from mjassist.outputs import check_out_dir
     from mjassist.study import StudyConfig, run_study
     from mjassist.study_report import format_table
 
@@ -164,46 +352,89 @@ def cmd_study(args: argparse.Namespace) -> int:
         n_objects=args.objects,
         seed=args.seed,
         timeout_s=args.timeout,
+        scene_file=str(args.scene) if args.scene is not None else None,
     )
     out = args.out if args.out is not None else Path("out/study")
+    if (out / "trials.csv").exists() and not args.resume:
+        from mjassist.errors import InvalidArgumentError
+
+        raise InvalidArgumentError(
+            f"{out / 'trials.csv'} exists: pass --resume to continue it, or another --out"
+        )
+    out = check_out_dir(out)
+    outputs.partial.append(f"{out / 'trials.csv'} (every finished trial; continue with --resume)")
     summary = run_study(config, out, workers=args.workers, resume=args.resume)
+    outputs.partial.clear()
+    for name in ("study.json", "trials.csv", "summary.json", "accuracy.png", "time.png"):
+        outputs.add(out / name)
     print(format_table(summary))
-    print(f"wrote trials.csv, summary.json, accuracy.png, time.png in {out}")
+    print(f"wrote study.json, trials.csv, summary.json, accuracy.png, time.png in {out}")
     return 0
 
 
-def _add_trial_options(p: argparse.ArgumentParser, *, seed: int, objects: int) -> None:
-    from mjassist.assist import Mode
-    from mjassist.study import OPERATORS
+def cmd_teleop(args: argparse.Namespace, outputs: Outputs) -> int:
+    from mjassist.metrics import metrics
+    from mjassist.outputs import check_out_dir
+    from mjassist.teleop import run_teleop
 
-    p.add_argument("--seed", type=int, default=seed, help=f"scene seed (default {seed})")
-    p.add_argument("--objects", type=int, default=objects, help=f"number of objects (default {objects})")
-    p.add_argument(
-        "--mode", choices=[m.value for m in Mode], default="bayes", help="arbitration (default bayes)"
-    )
-    p.add_argument(
-        "--operator", choices=OPERATORS, default="participant", help="who drives (default participant)"
-    )
-    p.add_argument("--participant", type=int, default=0, help="simulated participant number (default 0)")
-    p.add_argument("--target", type=int, default=None, help="target object id (default: drawn from the seed)")
-    p.add_argument("--timeout", type=float, default=20.0, help="seconds before a trial gives up (default 20)")
-    p.add_argument("--out", type=Path, default=None, metavar="DIR")
-    p.add_argument("--width", type=int, default=640, help="video width (default 640)")
-    p.add_argument("--height", type=int, default=480, help="video height (default 480)")
+    _even_size(args)
+    for path in (args.rerun, args.video, args.state_log):
+        if path is not None:
+            check_out_dir(path.parent)
+    options = {"n_objects": args.objects, "max_seconds": args.max_seconds, "state_log": args.state_log}
+    for name in ("seed", "mode", "target", "rerun", "video", "width", "height", "scene"):
+        options[name] = getattr(args, name)
+    summary = run_teleop(**options, echo=lambda text: print(text, flush=True))
+    for path in summary.files:
+        outputs.add(path)
+    for k, trial_log in enumerate(summary.logs, 1):
+        m = metrics(trial_log)
+        print(
+            f"trial {k}: {trial_log.mode} on object {trial_log.target_object}: {m.outcome}, "
+            f"{len(trial_log)} steps, {m.key_presses} key presses"
+        )
+    print(f"{len(summary.logs)} trials; wrote {', '.join(map(str, summary.files)) or 'nothing'}")
+    return 0
+
+
+# -- the parser ------------------------------------------------------------------------------
+
+
+def _version_line() -> str:
+    from mjassist.provenance import versions
+
+    v = versions()
+    stack = ", ".join(f"{k} {v[k]}" for k in ("mujoco", "dm-control", "numpy", "python") if v.get(k))
+    return f"mjassist {__version__} ({stack})"
+
+
+class _VersionAction(argparse.Action):
+    def __init__(self, option_strings: list[str], dest: str = argparse.SUPPRESS, **kwargs: Any) -> None:
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser: argparse.ArgumentParser, *_: Any, **__: Any) -> None:
+        print(_version_line())
+        parser.exit(0)
+
+
+def _keymap_epilog() -> str:
+    from mjassist.teleop_trial import keymap_text
+
+    return keymap_text()
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="mjassist", description="Assisted reach-to-grasp teleoperation in MuJoCo."
-    )
+    parser = _Parser(prog="mjassist", description="Assisted reach-to-grasp teleoperation in MuJoCo.")
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress (INFO)")
+    parser.add_argument("--version", action=_VersionAction, help="print the versions and exit")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("scene", help="generate (or load) a scene, scan it, render it with its features")
     _add_scene_source(p)
-    p.add_argument("--out", type=Path, default=None, metavar="FILE.png", help="default out/scene/scene.png")
-    p.add_argument("--width", type=int, default=960, help="image width in pixels (default 960)")
-    p.add_argument("--height", type=int, default=720, help="image height in pixels (default 720)")
+    p.add_argument(
+        "--out", type=suffixed(".png"), default=None, metavar="FILE.png", help="default out/scene/scene.png"
+    )
+    _add_size(p, 960, 720, "image")
     p.set_defaults(func=cmd_scene)
 
     p = sub.add_parser(
@@ -213,17 +444,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=None, metavar="DIR", help="default out/grasps")
     p.add_argument(
         "--method",
-        choices=["kde", "antipodal"],
+        choices=GRASP_METHODS,
         default="kde",
         help="kde: the paper's contact model from one demonstration (default); antipodal: the baseline",
     )
     p.add_argument("--demo", default="pinch", help="shipped demonstration for the kde method (default pinch)")
-    p.add_argument("--max-candidates", type=int, default=40, help="most candidates kept (default 40)")
+    p.add_argument(
+        "--max-candidates",
+        type=int_in(1, MAX_CANDIDATES),
+        default=40,
+        help=f"most candidates kept, 1..{MAX_CANDIDATES} (default 40)",
+    )
     p.add_argument(
         "--no-verify", dest="verify", action="store_false", help="skip executing each candidate in physics"
     )
-    p.add_argument("--width", type=int, default=1280, help="image width in pixels (default 1280)")
-    p.add_argument("--height", type=int, default=960, help="image height in pixels (default 960)")
+    _add_size(p, 1280, 960, "image")
     p.set_defaults(func=cmd_grasps)
 
     p = sub.add_parser(
@@ -238,49 +473,115 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rerun", action="store_true", help="also write trial.rrd")
     p.set_defaults(func=cmd_trial)
 
-    from mjassist.assist import Mode
-    from mjassist.study import DEFAULT_MODES, OPERATORS
-
     p = sub.add_parser(
         "study", help="the paper's experiment: participants x trials x modes, statistics, plots"
     )
-    p.add_argument("--participants", type=int, default=4, help="simulated participants (default 4)")
-    p.add_argument("--trials", type=int, default=10, help="trials per participant and mode (default 10)")
+    p.add_argument(
+        "--participants", type=int_in(1, 1000), default=4, help="simulated participants, 1..1000 (default 4)"
+    )
+    p.add_argument(
+        "--trials", type=int_in(1, 1000), default=10, help="trials per participant and mode (default 10)"
+    )
     p.add_argument(
         "--modes",
         nargs="+",
-        choices=[m.value for m in Mode],
+        choices=MODES,
         default=list(DEFAULT_MODES),
         help=f"modes to compare (default {' '.join(DEFAULT_MODES)})",
     )
     p.add_argument(
         "--operator", choices=OPERATORS, default="participant", help="who drives (default participant)"
     )
-    p.add_argument("--objects", type=int, default=8, help="objects per scene (default 8)")
-    p.add_argument("--seed", type=int, default=0, help="study seed (default 0)")
-    p.add_argument("--timeout", type=float, default=20.0, help="seconds before a trial gives up (default 20)")
-    p.add_argument("--workers", type=int, default=1, help="parallel worker processes (default 1)")
+    _add_scene_source(p)
+    p.add_argument(
+        "--timeout", type=TIMEOUT, default=20.0, help="seconds before a trial gives up (default 20)"
+    )
+    p.add_argument(
+        "--workers",
+        type=workers,
+        default=1,
+        help=f"parallel worker processes, 1..{max_workers()} (default 1)",
+    )
     p.add_argument("--resume", action="store_true", help="continue the trials.csv in --out")
     p.add_argument("--out", type=Path, default=None, metavar="DIR", help="default out/study")
     p.set_defaults(func=cmd_study)
 
-    from mjassist import teleop
-
-    teleop.add_parser(sub)
+    p = sub.add_parser(
+        "teleop",
+        help="drive the gripper yourself in the MuJoCo viewer (numeric keypad), with assistance",
+        description="Teleoperate the gripper in the MuJoCo viewer; recordings are written on quit.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    assert isinstance(p, _Parser)
+    p.epilog_factory = _keymap_epilog
+    p.add_argument("--mode", choices=MODES, default="bayes", help="arbitration (default bayes)")
+    _add_scene_source(p)
+    p.add_argument(
+        "--target",
+        type=int_in(0, 10**6),
+        default=None,
+        help="target object id (default: drawn from the seed)",
+    )
+    p.add_argument(
+        "--rerun", type=suffixed(".rrd"), default=None, metavar="FILE.rrd", help="record each trial (rerun)"
+    )
+    p.add_argument(
+        "--video", type=suffixed(".mp4"), default=None, metavar="FILE.mp4", help="render each trial (MP4)"
+    )
+    p.add_argument(
+        "--state-log",
+        type=suffixed(".jsonl"),
+        default=None,
+        metavar="FILE.jsonl",
+        help="a JSON line per step",
+    )
+    p.add_argument(
+        "--max-seconds",
+        type=float_in(0.0, 7 * 24 * 3600.0, unit=" s"),
+        default=None,
+        metavar="S",
+        help="quit after S s (wall clock)",
+    )
+    _add_size(p, 640, 480, "video")
+    p.set_defaults(func=cmd_teleop)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    # Offscreen rendering must be chosen before mujoco is first imported; respect a user's choice.
+    os.environ.setdefault("MUJOCO_GL", "egl")
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as done:  # --help, --version or a bad argument (already reported)
+        return done.code if isinstance(done.code, int) else 2
     logging.basicConfig(
         level=logging.INFO if args.verbose else logging.WARNING, format="%(name)s: %(message)s"
     )
+    outputs = Outputs()
+    prefix = f"mjassist {args.command}"
     try:
-        return int(args.func(args))
+        return int(args.func(args, outputs))
     except MjassistError as err:
-        print(f"mjassist {args.command}: error: {err}", file=sys.stderr)
+        print(f"{prefix}: error: {_one_line(err)}", file=sys.stderr)
         return 2
+    except OSError as err:  # a full disk or a folder that vanished mid-run
+        where = f" ({err.filename})" if err.filename else ""
+        print(
+            f"{prefix}: error: cannot write{where}: {err.strerror or err}; {outputs.describe()}",
+            file=sys.stderr,
+        )
+        return 2
+    except KeyboardInterrupt:
+        print(f"{prefix}: interrupted; {outputs.describe()}", file=sys.stderr)
+        return 130
+
+
+def _one_line(err: BaseException | str) -> str:
+    """``err`` on one printable line: whitespace runs become one space, control characters
+    (which a user's argument may carry) are shown escaped."""
+    text = " ".join(str(err).split())
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 if __name__ == "__main__":

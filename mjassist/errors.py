@@ -37,3 +37,12 @@ class DataFileError(MjassistError, ValueError):
 
 class NumericalError(MjassistError):
     """A computation produced non-finite or unstable numbers (for example LQR gains)."""
+
+
+class OutputError(MjassistError):
+    """An output cannot be written: the folder is read-only, a file stands where a folder must,
+    or the name has an extension the writer does not know."""
+
+
+class StudyFileError(MjassistError, ValueError):
+    """A study's files on disk (trials.csv, its config) are corrupt or belong to another study."""

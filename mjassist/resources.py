@@ -27,3 +27,14 @@ def model_file(name: str) -> Path:
         available = sorted(p.name for p in models_dir().iterdir() if p.suffix in {".xml", ".npz"})
         raise InvalidArgumentError(f"no shipped model file {name!r}; available: {available}")
     return path
+
+
+def offscreen_size() -> tuple[int, int]:
+    """(width, height) in pixels of the shipped scene's offscreen buffer, the largest frame any
+    renderer of a mjassist scene can make; read from ``scene.xml`` without compiling it."""
+    import xml.etree.ElementTree as ET
+
+    node = ET.parse(model_file("scene.xml")).getroot().find("visual/global")
+    if node is None:
+        return 640, 480  # MuJoCo's default offscreen buffer
+    return int(node.get("offwidth", 640)), int(node.get("offheight", 480))

@@ -24,7 +24,6 @@ Recordings: trial 1 goes to the ``rerun`` / ``video`` path given, trial k >= 2 t
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import dataclasses
 import json
@@ -120,8 +119,10 @@ class TeleopSummary:
 class _Session:
     """The session: trials one after another in one viewer per scene, driven by queued keys."""
 
-    def __init__(self, setup: TrialSetup, mode: Mode, seed: int, n_objects: int) -> None:
-        self.setup, self.seed, self.n_objects = setup, seed, n_objects
+    def __init__(
+        self, setup: TrialSetup, mode: Mode, seed: int, n_objects: int, scene: Path | None = None
+    ) -> None:
+        self.setup, self.seed, self.n_objects, self.scene_file = setup, seed, n_objects, scene
         self.assist_mode = mode if mode is not Mode.MANUAL else DEFAULT_ASSIST
         self.assisted = mode is not Mode.MANUAL
         self.state_log: IO[str] | None = None  # --state-log, flushed line by line
@@ -239,7 +240,7 @@ class _Session:
                     viewer.set_texts([_text("Preparing the next scene ...", "")])
                 self._end_trial()
                 self.seed += 1
-                self.setup = TrialSetup.prepare(self.seed, self.n_objects)
+                self.setup = _prepare(self.seed, self.n_objects, self.scene_file)
                 self.data = self.setup.scene.new_data()
                 self._start_trial()
                 return "scene"
@@ -285,6 +286,16 @@ def _next_target(setup: TrialSetup) -> TrialSetup:
     return dataclasses.replace(setup, target_object=target, intended=setup.plan.best_candidate_of(target))
 
 
+def _prepare(seed: int, n_objects: int, scene: Path | None, target: int | None = None) -> TrialSetup:
+    """A setup on generated clutter from ``seed``, or on the user's ``scene`` file (its grasps
+    sampled with ``seed``, so the new-scene key gives new candidates on the same objects)."""
+    if scene is None:
+        return TrialSetup.prepare(seed, n_objects, target=target)
+    from mjassist.scene import Scene
+
+    return TrialSetup.prepare(seed, target=target, scene=Scene.from_mjcf(scene))
+
+
 def _numbered(path: Path, k: int) -> Path:
     return path if k == 1 else path.with_name(f"{path.stem}-{k}{path.suffix}")
 
@@ -299,13 +310,15 @@ def run_teleop(
     video: str | Path | None = None,
     state_log: str | Path | None = None,
     max_seconds: float | None = None,
+    scene: str | Path | None = None,
     width: int = 640,
     height: int = 480,
     echo: Callable[[str], None] | None = None,
 ) -> TeleopSummary:
     """Teleoperate in the viewer until quit (or ``max_seconds`` of wall clock); then write each
-    trial's ``rerun`` recording and ``video`` (``width`` x ``height``) from its log. ``echo``
-    shows the key map on the help key (default: the log, at INFO)."""
+    trial's ``rerun`` recording and ``video`` (``width`` x ``height``) from its log. ``scene``
+    is a user's MJCF file to use instead of clutter from ``seed``. ``echo`` shows the key map on
+    the help key (default: the log, at INFO)."""
     mode = Mode.parse(mode)
     for name, p, suffix in (("rerun", rerun, ".rrd"), ("video", video, ".mp4")):
         if p is not None and Path(p).suffix.lower() != suffix:
@@ -320,12 +333,13 @@ def run_teleop(
         raise NoDisplayError(
             "the viewer needs a display and none is set (DISPLAY); run under X, or xvfb-run -a"
         )
-    setup = TrialSetup.prepare(seed, n_objects, target=target)
+    scene_path = Path(scene) if scene is not None else None
+    setup = _prepare(seed, n_objects, scene_path, target)
     offscreen = setup.scene.model.vis.global_
     if video is not None and (width > offscreen.offwidth or height > offscreen.offheight):
         limit = f"{offscreen.offwidth}x{offscreen.offheight}"
         raise InvalidArgumentError(f"video {width}x{height} exceeds the model's offscreen buffer {limit}")
-    session = _Session(setup, mode, seed, n_objects)
+    session = _Session(setup, mode, seed, n_objects, scene_path)
     session.max_seconds, session.echo = max_seconds, echo if echo is not None else log.info
     session.echo(keymap_text())
     with contextlib.ExitStack() as stack:
@@ -344,48 +358,6 @@ def run_teleop(
 
             files.append(render_trial(trial_log, _numbered(Path(video), k), width=width, height=height))
     return TeleopSummary(tuple(session.logs), tuple(files))
-
-
-def add_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """Add the ``teleop`` command to ``subparsers`` (``argparse``'s ``add_subparsers()``)."""
-    p = subparsers.add_parser(
-        "teleop",
-        help="drive the gripper yourself in the MuJoCo viewer (numeric keypad), with assistance",
-        description="Teleoperate the gripper in the MuJoCo viewer; recordings are written on quit.",
-        epilog=keymap_text(),
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    p.add_argument(
-        "--mode", choices=[m.value for m in Mode], default="bayes", help="arbitration (default bayes)"
-    )
-    p.add_argument("--seed", type=int, default=0, help="scene seed (default 0; the new-scene key adds 1)")
-    p.add_argument("--objects", type=int, default=8, help="number of objects (default 8)")
-    p.add_argument("--target", type=int, default=None, help="target object id (default: drawn from the seed)")
-    p.add_argument("--rerun", type=Path, default=None, metavar="FILE.rrd", help="record each trial (rerun)")
-    p.add_argument("--video", type=Path, default=None, metavar="FILE.mp4", help="render each trial (MP4)")
-    p.add_argument("--state-log", type=Path, default=None, metavar="FILE.jsonl", help="a JSON line per step")
-    p.add_argument("--max-seconds", type=float, default=None, metavar="S", help="quit after S s (wall clock)")
-    p.add_argument("--width", type=int, default=640, help="video width (default 640)")
-    p.add_argument("--height", type=int, default=480, help="video height (default 480)")
-    p.set_defaults(func=cmd_teleop)
-    return p
-
-
-def cmd_teleop(args: argparse.Namespace) -> int:
-    from mjassist.metrics import metrics
-
-    options = {"n_objects": args.objects, "max_seconds": args.max_seconds, "state_log": args.state_log}
-    for name in ("seed", "mode", "target", "rerun", "video", "width", "height"):
-        options[name] = getattr(args, name)
-    summary = run_teleop(**options, echo=lambda text: print(text, flush=True))
-    for k, trial_log in enumerate(summary.logs, 1):
-        m = metrics(trial_log)
-        print(
-            f"trial {k}: {trial_log.mode} on object {trial_log.target_object}: {m.outcome}, "
-            f"{len(trial_log)} steps, {m.key_presses} key presses"
-        )
-    print(f"{len(summary.logs)} trials; wrote {', '.join(map(str, summary.files)) or 'nothing'}")
-    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -35,6 +35,10 @@ MIN_RISE = 0.8  # the target must rise this share of the lift
 HOLD_S = 0.1  # held still after the lift before the verdict, so a slipping object shows it
 DEFAULT_TIMEOUT_S = 20.0
 SETUP_ATTEMPTS = 10
+# A scene without a plannable grasp is replaced by the one RESEED_STRIDE seeds on. The prime
+# is historical (results depend on it); in a study of 100 or more participants a replacement
+# can coincide with another trial's scene.
+RESEED_STRIDE = 100_003
 
 
 @dataclass(frozen=True, eq=False)
@@ -62,28 +66,53 @@ class TrialSetup:
         contact: ContactModel | None = None,
         target: int | None = None,
         verify: bool = True,
+        scene: Scene | None = None,
     ) -> TrialSetup:
         """Scene from ``seed`` (or the next seeds, if a scene offers no plannable grasp), grasps
         from the pinch model (with ``verify``, only those that held in physics), trajectories;
         the target drawn from the objects that have a planned grasp (or ``target``), the
-        intended grasp its best-ranked candidate."""
+        intended grasp its best-ranked candidate. With ``scene`` (e.g. ``Scene.from_mjcf``),
+        that scene is used instead, ``seed`` seeding the grasp sampler and the target draw."""
         contact = contact if contact is not None else ContactModel.from_demo("pinch")
+        if scene is not None:
+            features, plan = sense_and_plan(scene, contact, seed=seed, verify=verify)
+            if not plan.objects:
+                raise SceneError(f"{scene.source}: no object has a grasp that could be planned")
+            return cls.from_plan(scene, features, plan, seed, target=target)
         for attempt in range(SETUP_ATTEMPTS):
-            scene_seed = seed + 100_003 * attempt
-            scene = Scene.generate(scene_seed, n_objects)
-            features, plan = sense_and_plan(scene, contact, seed=scene_seed, verify=verify)
-            objects = plan.objects
-            if target is not None:
-                if target not in objects:
-                    raise InvalidArgumentError(
-                        f"object {target} has no planned grasp; choose one of {objects}"
-                    )
-                objects = [target]
-            if objects:
-                rng = np.random.default_rng(scene_seed)
-                chosen = int(objects[int(rng.integers(len(objects)))])
-                return cls(scene, features, plan, chosen, plan.best_candidate_of(chosen), scene_seed)
+            scene_seed = seed + RESEED_STRIDE * attempt
+            generated = Scene.generate(scene_seed, n_objects)
+            features, plan = sense_and_plan(generated, contact, seed=scene_seed, verify=verify)
+            if target is not None and target not in plan.objects:
+                raise InvalidArgumentError(
+                    f"object {target} has no planned grasp; choose one of {plan.objects}"
+                )
+            if plan.objects:
+                return cls.from_plan(generated, features, plan, scene_seed, target=target)
         raise SceneError(f"no scene from seed {seed} had a plannable grasp in {SETUP_ATTEMPTS} tries")
+
+    @classmethod
+    def from_plan(
+        cls,
+        scene: Scene,
+        features: SurfaceFeatures,
+        plan: AssistancePlan,
+        seed: int,
+        *,
+        target: int | None = None,
+    ) -> TrialSetup:
+        """The setup on a planned scene: ``target`` (an object with a planned grasp) or one drawn
+        from them with ``seed``; the intended grasp its best-ranked candidate."""
+        objects = plan.objects
+        if target is not None:
+            if target not in objects:
+                raise InvalidArgumentError(f"object {target} has no planned grasp; choose one of {objects}")
+            objects = [target]
+        if not objects:
+            raise SceneError(f"{scene.source}: no object has a grasp that could be planned")
+        rng = np.random.default_rng(seed)
+        chosen = int(objects[int(rng.integers(len(objects)))])
+        return cls(scene, features, plan, chosen, plan.best_candidate_of(chosen), seed)
 
 
 class TrialStepper:

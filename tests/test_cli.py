@@ -42,7 +42,7 @@ def test_scene_command_takes_a_user_scene(tmp_path, capsys, user_scene_file) -> 
 
 def test_bad_arguments_exit_2_with_a_message(tmp_path, capsys) -> None:
     assert main(["scene", "--objects", "40", "--out", str(tmp_path / "x.png")]) == 2
-    assert "between 1 and 12" in capsys.readouterr().err
+    assert "1..12" in capsys.readouterr().err
     assert main(["scene", "--scene", str(tmp_path / "nope.xml")]) == 2
     assert "does not exist" in capsys.readouterr().err
     assert not (tmp_path / "x.png").exists()
