@@ -7,13 +7,14 @@ its error says more about the failure than about accuracy); the success rate cou
 
 from __future__ import annotations
 
-import json
 import math
-from dataclasses import asdict
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+
+from mjassist.outputs import atomic_path, write_json
+from mjassist.provenance import versions
 
 if TYPE_CHECKING:
     from mjassist.study import StudyConfig
@@ -46,7 +47,12 @@ def summarise(config: StudyConfig, rows: list[dict[str, str]]) -> dict[str, obje
             "correct_intent_fraction": _stats([float(r["correct_intent_fraction"]) for r in mine]),
             "intent_switches": _stats([float(r["intent_switches"]) for r in mine]),
         }
-    return {"config": asdict(config), "modes": per_mode, "paired_tests": paired_tests(rows, config.modes)}
+    return {
+        "config": config.as_dict(),
+        "versions": versions(),
+        "modes": per_mode,
+        "paired_tests": paired_tests(rows, config.modes),
+    }
 
 
 def _box(path: Path, config: StudyConfig, rows: list[dict[str, str]], column: str, label: str) -> None:
@@ -69,14 +75,16 @@ def _box(path: Path, config: StudyConfig, rows: list[dict[str, str]], column: st
     ax.set_title(f"{label} per mode ({config.participants} participants x {config.trials} trials, successes)")
     ax.title.set_fontsize(9)
     fig.tight_layout()
-    fig.savefig(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp)
     plt.close(fig)
 
 
 def write_report(config: StudyConfig, rows: list[dict[str, str]], out: Path) -> dict[str, object]:
-    """Write ``summary.json``, ``accuracy.png`` and ``time.png`` into ``out``; return the summary."""
+    """Write ``summary.json`` (strict JSON: ``null`` for NaN), ``accuracy.png`` and ``time.png``
+    into ``out``, each atomically; return the summary."""
     summary = summarise(config, rows)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=True))
+    write_json(out / "summary.json", summary)
     _box(out / "accuracy.png", config, rows, "position_error_mm", "position error (mm)")
     _box(out / "time.png", config, rows, "execution_time_s", "execution time (s)")
     return summary
@@ -98,7 +106,7 @@ def format_table(summary: dict[str, object]) -> str:
     for test in summary["paired_tests"]:  # type: ignore[attr-defined]
         if "wilcoxon_p" in test:
             lines.append(
-                f"  {test['a']} vs {test['b']} {test['metric']}: mean diff {test['mean_difference']:+.2f} "
+                f"  {test['a']} minus {test['b']} {test['metric']}: mean {test['mean_difference']:+.2f} "
                 f"over {test['n_pairs']} pairs, Wilcoxon p = {test['wilcoxon_p']:.3g}"
             )
     return "\n".join(lines)

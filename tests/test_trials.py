@@ -179,6 +179,7 @@ def test_study_rows_resume_and_workers(tmp_path) -> None:
     # Interrupted after the first row: resume completes it without duplicating.
     partial = tmp_path / "partial"
     partial.mkdir()
+    (partial / "study.json").write_bytes((serial / "study.json").read_bytes())
     with (serial / "trials.csv").open() as f:
         lines = f.readlines()
     (partial / "trials.csv").write_text("".join(lines[:2]))
