@@ -21,9 +21,10 @@ from mjassist.errors import InvalidArgumentError, InvalidTypeError, SceneError, 
 from mjassist.gripper import GripperIndex
 from mjassist.objects import ObjectInfo, PropSpec, add_prop, sample_prop
 from mjassist.outline import body_pose, object_infos
-from mjassist.physics import check_rest_from_restart, settle
+from mjassist.physics import NotSettledError, check_rest_from_restart, settle
 from mjassist.resources import model_file
-from mjassist.user_scene import check_in_plane, load_user_objects
+from mjassist.scene_checks import check_finite_model, check_overlaps, not_settled_message
+from mjassist.user_scene import check_in_plane, load_user_objects, one_line
 
 log = logging.getLogger(__name__)
 
@@ -137,17 +138,32 @@ class Scene:
 
     @classmethod
     def from_mjcf(cls, path: str | Path, *, max_settle_time_s: float = 10.0) -> Scene:
-        """A scene from a user's MJCF file of planar-constrained bodies (see ``user_scene``)."""
+        """A scene from a user's MJCF file of planar-constrained bodies (see ``user_scene``).
+
+        Raises SceneFileError if the file breaks the contract: missing, unparsable, a NaN or inf
+        anywhere, not planar, objects overlapping (each other or the gripper at its home pose) in
+        the file or once settled, or objects that do not come to rest.
+        """
         path = Path(path)
         spec, names = load_user_objects(path, base_spec())
         try:
             model = spec.compile()
         except ValueError as err:  # MuJoCo reports compile errors as ValueError
-            raise SceneFileError(f"{path}: the objects do not compile with the gripper scene: {err}") from err
+            raise SceneFileError(
+                f"{path}: the objects do not compile with the gripper scene: {one_line(err)}"
+            ) from err
+        check_finite_model(model, path)  # before any mj_forward: a NaN pose crashes it
         check_in_plane(model, names, path)
         data = mujoco.MjData(model)
         _reset_home(model, data)
-        return cls._finish(model, spec, data, names, None, str(path), max_settle_time_s)
+        gripper = GripperIndex.from_model(model)
+        check_overlaps(model, data, names, gripper, path, settled=False)
+        try:
+            scene = cls._finish(model, spec, data, names, None, str(path), max_settle_time_s)
+        except NotSettledError as err:
+            raise SceneFileError(not_settled_message(model, err, names, path, max_settle_time_s)) from err
+        check_overlaps(model, scene.new_data(), names, gripper, path, settled=True)
+        return scene
 
     @classmethod
     def _finish(cls, model, spec, data, names, seed, source, max_settle_time_s) -> Scene:

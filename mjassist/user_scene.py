@@ -2,8 +2,14 @@
 
 The contract: every top-level body of the file's worldbody is one object on exactly three
 joints, a slide along x, a slide along z and a hinge about y (either sign), at y = 0 and
-rotated, if at all, only about y; child bodies are rigid parts of it (no joints). The gripper,
-floor, lights, camera and scanner viewpoints come from the shipped ``scene.xml``.
+rotated, if at all, only about y; child bodies are rigid parts of it (no joints). Every number
+in the file is finite. Objects start at most ``MAX_PENETRATION_M`` into each other and into the
+gripper at its home pose (they may start sunk into the floor: settling lifts them) and, once
+settled, at most that deep into anything. The gripper, floor, lights, camera and scanner
+viewpoints come from the shipped ``scene.xml``.
+
+Each check raises ``SceneFileError`` with a one-line message naming the file, the body and the
+field or the other body; the checks beyond the planar contract are in ``scene_checks``.
 """
 
 from __future__ import annotations
@@ -15,10 +21,19 @@ import numpy as np
 
 from mjassist.errors import SceneFileError
 from mjassist.objects import OBJECT_GROUP
+from mjassist.scene_checks import USER_PREFIX, check_finite_file
 
-USER_PREFIX = "user/"
 _AXIS_TOL = 1e-6
 _PLANAR_RULE = "slide-x (axis 1 0 0), slide-z (axis 0 0 1) and hinge-y (axis 0 -1 0 or 0 1 0)"
+
+
+def one_line(err: BaseException) -> str:
+    """MuJoCo's multi-line parser and compiler messages, on one line."""
+    text = ""
+    for line in (ln.strip() for ln in str(err).splitlines()):
+        if line:
+            text += line if not text else (" " if text.endswith(":") else "; ") + line
+    return text.removeprefix("Error: ")
 
 
 def _is_axis(axis: np.ndarray, target: tuple[float, float, float], either_sign: bool = False) -> bool:
@@ -55,14 +70,18 @@ def _check_planar(body: mujoco.MjsBody, path: Path, label: str) -> None:
             )
 
 
+# -- every number finite -----------------------------------------------------------------
+
+
 def load_user_objects(path: Path, scene: mujoco.MjSpec) -> tuple[mujoco.MjSpec, list[str]]:
     """Attach the objects of the MJCF at ``path`` to ``scene``; returns it and the body names."""
     if not path.is_file():
         raise SceneFileError(f"scene file {path} does not exist (give an MJCF .xml of planar objects)")
+    check_finite_file(path)
     try:
         user = mujoco.MjSpec.from_file(str(path))
     except ValueError as err:
-        raise SceneFileError(f"{path} does not parse as MJCF: {err}") from err
+        raise SceneFileError(f"{path} does not parse as MJCF: {one_line(err)}") from err
     bodies = list(user.worldbody.bodies)
     if not bodies:
         raise SceneFileError(f"{path} has no bodies in its worldbody; it must hold at least one object")
@@ -74,7 +93,12 @@ def load_user_objects(path: Path, scene: mujoco.MjSpec) -> tuple[mujoco.MjSpec, 
         # Groups 1-3 belong to the floor and the gripper, which the scanner ignores.
         geom.group = OBJECT_GROUP
     names = [USER_PREFIX + b.name for b in bodies]
-    scene.attach(user, frame=scene.worldbody.add_frame(), prefix=USER_PREFIX)
+    try:
+        scene.attach(user, frame=scene.worldbody.add_frame(), prefix=USER_PREFIX)
+    except ValueError as err:
+        raise SceneFileError(
+            f"{path}: the objects do not merge into the gripper scene: {one_line(err)}"
+        ) from err
     return scene, names
 
 
