@@ -15,6 +15,7 @@ Domains: ``planar_grasp`` (tasks ``manual``, ``assisted``, ``grasp_target``; see
 from __future__ import annotations
 
 import inspect
+from collections.abc import Mapping
 from types import ModuleType
 from typing import Any
 
@@ -55,9 +56,14 @@ def load(
 
     ``task_kwargs`` go to the task's factory (``random``, ``time_limit``, ``n_objects``, ...; an
     unknown name raises and lists the accepted ones); ``environment_kwargs`` to the environment
-    (``time_limit``, ``control_timestep`` or ``n_sub_steps``, ``flat_observation``, ...).
+    (``time_limit``, ``control_timestep`` or ``n_sub_steps``, ``flat_observation``,
+    ``legacy_step``). Both are checked here, before any episode: a bad value raises
+    ``InvalidArgumentError`` or ``InvalidTypeError`` naming it and what is valid.
     ``visualize_reward`` tints the fingertips green as the reward rises.
     """
+    for what, name in (("domain_name", domain_name), ("task_name", task_name)):
+        if not isinstance(name, str):
+            raise InvalidTypeError(f"{what} must be a str; got {name!r}")
     if domain_name not in _DOMAINS:
         raise InvalidArgumentError(f"unknown domain {domain_name!r}; valid domains: {sorted(_DOMAINS)}")
     suite = _DOMAINS[domain_name].SUITE
@@ -67,16 +73,18 @@ def load(
             f"(all (domain, task) pairs: {list(ALL_TASKS)})"
         )
     factory = suite[task_name]
+    if not isinstance(visualize_reward, bool):
+        raise InvalidTypeError(f"visualize_reward must be a bool; got {visualize_reward!r}")
+    if task_kwargs is not None and not isinstance(task_kwargs, Mapping):
+        raise InvalidTypeError(f"task_kwargs must be a dict or None; got {task_kwargs!r}")
     kwargs = dict(task_kwargs or {})
     accepted = [p for p in inspect.signature(factory).parameters if p != "environment_kwargs"]
-    unknown = sorted(set(kwargs) - set(accepted))
+    unknown = sorted(set(kwargs) - set(accepted), key=str)
     if unknown:
         raise InvalidArgumentError(
             f"unknown task_kwargs {unknown} for {domain_name}/{task_name}; accepted: {accepted} "
             "(environment settings go in environment_kwargs)"
         )
-    if not isinstance(visualize_reward, bool):
-        raise InvalidTypeError(f"visualize_reward must be a bool; got {visualize_reward!r}")
     env = factory(**kwargs, environment_kwargs=environment_kwargs)
     env.task.visualize_reward = visualize_reward
     return env

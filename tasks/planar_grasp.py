@@ -1,18 +1,19 @@
 """The ``planar_grasp`` domain: reach-to-grasp in procedurally generated clutter.
 
-Every episode draws a new clutter scene from the task's ``random`` state (an int seed for
-``Scene.generate``), senses it, generates candidate grasps from the shipped pinch model and plans
-the assistance (``plan_assistance``) at the environment's control timestep; the physics is then
-reloaded with that scene's compiled model at its settled state. A scene without any planned grasp
-is replaced by the next draw. Tasks:
+Every episode draws a new clutter scene from the task's ``random`` state (``random``: an int
+seed, a numpy ``RandomState`` or ``Generator``, or None for fresh entropy; each episode draws an
+int seed for ``Scene.generate``), senses it, generates candidate grasps from the shipped pinch
+model and plans the assistance (``plan_assistance``) at the environment's control timestep; the
+physics is then reloaded with that scene's compiled model at its settled state. A scene without
+any planned grasp is replaced by the next draw. Tasks:
 
 - ``manual``: the action is the gripper's own controls (vx, vz m/s; theta rad; aperture m), bounded
   by the actuators' ``ctrlrange``.
 - ``assisted``: the action is the user's velocity (vx, vz), each in [-0.1, 0.1] m/s (the keypad's
   speed: at most 5.7 mm per 40 ms step, which the assistant is tuned for; its servos take
   0.5 m/s). An ``Assistant`` (``mode``, default ``bayes``) turns it into the controls each step,
-  sets theta and the fingers and closes on arrival; the system then lifts ``LIFT_M`` (the agent's
-  actions are ignored from the close on), as in ``run_trial``.
+  sets theta and the fingers and closes on arrival; the system then lifts ``LIFT_M`` and holds
+  the hand there (the agent's actions are ignored from the close on), as in ``run_trial``.
 - ``grasp_target``: ``assisted`` with a designated target object (drawn among those with a planned
   grasp) and its intended grasp (its best-ranked candidate) in the observation.
 
@@ -20,23 +21,37 @@ Actions outside the spec are clipped to it; non-finite actions raise ``InvalidAr
 before anything is changed. Observations are float64 and fixed in shape: the candidates are
 padded to ``MAX_CANDIDATES`` with ``candidate_mask`` 0 (and zeros). ``candidate_*``,
 ``target_grasp`` and ``target_candidate`` are the plan's and static within an episode;
-``fingertip_touch`` (1 where a fingertip touches an object) is rarely non-zero under random actions.
+``fingertip_touch`` (1 where a fingertip touches an object) is rarely non-zero under random actions;
+``succeeded`` is 1 from the step of success on. In renders (``physics.render``) the target of
+``grasp_target`` is coloured ``TARGET_RGBA`` (magenta, as in trial videos).
 
-Reward: 1 on success, else ``0.5 reach (0.5 + 0.5 aligned) + 0.25 touching`` in [0, 0.75], where
+Reward, per step in [0, 1] (dm_control's range). Success is absorbing: from the step an object
+(the target, in ``grasp_target``) has risen ``MIN_RISE * LIFT_M`` = 4 cm above its settled height
+with both fingertips on it, every step pays 1 until the time limit, and the agent's actions are
+ignored (the system holds the object still; ``succeeded`` is 1). Until then the shaped reward
+``0.5 reach (0.5 + 0.5 aligned) + 0.25 touching`` in [0, ``MAX_SHAPED_REWARD`` = 0.75], where
 ``reach`` = ``tolerance`` of the TCP's distance to the reference grasp (1 within 5 mm, 0.1 at
 30 cm beyond), ``aligned`` the same of its orientation error (1 within 5 degrees, 0.1 at 90; a
 grasp and its turn by pi are the same grasp), ``touching`` the share of fingertips on the grasp's
 object. The reference grasp moves with its object; it is the nearest candidate (``manual``), the
 assistant's selected one (``assisted``, nearest while none is) or the intended one
-(``grasp_target``). Success: an object (the target, in ``grasp_target``) rose
-``MIN_RISE * LIFT_M`` = 4 cm above its settled height with both fingertips on it. Episodes end on
-success (discount 0), in the assisted tasks also when the lift and hold end without one (a failed
-grasp, discount 0), or at the time limit (discount 1).
+(``grasp_target``). So a success pays out the rest of the horizon at the highest per-step reward
+and anything short of it at most 0.75 a step: from any state, succeeding now is worth more than
+any way of going on without succeeding, and sooner more than later, for any time limit and any
+discount. Dawdling cannot farm the shaping: it earns at most 0.75 a step (uniformly random
+actions earn under 0.1 on average at the defaults, a scripted policy that succeeds about 0.9).
+
+Episodes end at the time limit (discount 1), in the assisted tasks also when the lift and hold
+end without a success (a failed grasp: discount 0, nothing more to earn). Task and environment
+settings are checked when the environment is made: ``time_limit`` > 0 (``inf`` for none),
+``control_timestep`` a positive multiple of the physics timestep (2 ms) or ``n_sub_steps`` >= 1
+(not both); bad ones raise ``InvalidArgumentError`` / ``InvalidTypeError`` naming what is valid.
 """
 
 from __future__ import annotations
 
 import collections
+import collections.abc
 import enum
 import logging
 import math
@@ -64,11 +79,14 @@ from mjassist.scene import MAX_OBJECTS, Scene
 from mjassist.trajectory import CONTROL_DT_S
 from mjassist.trial import HOLD_S, LIFT_M, LIFT_SPEED_M_S, MIN_RISE, SETTLE_GRIP_S
 
-from .planar_physics import Episode, Physics
+from .planar_physics import TARGET_RGBA, Episode, Physics
 from .policies import RandomPolicy, ScriptedPolicy
+from .settings import check_random, environment_settings
 
 __all__ = [
+    "MAX_SHAPED_REWARD",
     "SUITE",
+    "TARGET_RGBA",
     "Assisted",
     "Episode",
     "GraspTarget",
@@ -97,8 +115,8 @@ REACH_MARGIN_M = 0.3  # reach is 0.1 this far beyond CLOSE_M: the start pose is 
 ALIGN_MARGIN_RAD = math.pi / 2.0
 SUCCESS_RISE_M = MIN_RISE * LIFT_M
 SETUP_ATTEMPTS = 10
-
-
+HOLD_GAIN_PER_S = 5.0  # holding the lifted object: position error -> velocity command (0.2 s lag)
+MAX_SHAPED_REWARD = 0.75  # the shaped reward's most (0.5 reach + 0.25 touching); success pays 1
 class _Stage(enum.Enum):
     REACH = "reach"
     GRIP = "grip"  # fingers closing onto the object
@@ -109,12 +127,17 @@ class _Stage(enum.Enum):
 
 class _GraspTask(base.Task):
     """What every planar_grasp task shares: the per-episode scene and plan, observations of the
-    gripper, objects and candidates, the shaped reward and the success test."""
+    gripper, objects and candidates, the shaped reward and the (absorbing) success."""
 
     targeted = False
 
     def __init__(
-        self, *, n_objects: int, verify: bool, n_samples: int, random: int | np.random.RandomState | None
+        self,
+        *,
+        n_objects: int,
+        verify: bool,
+        n_samples: int,
+        random: int | np.random.RandomState | np.random.Generator | None,
     ) -> None:
         for name, v, lo, hi in (
             ("n_objects", n_objects, 1, MAX_OBJECTS),
@@ -127,15 +150,21 @@ class _GraspTask(base.Task):
         if not isinstance(verify, bool):
             raise InvalidTypeError(f"verify must be a bool; got {verify!r}")
         self.n_objects, self.verify, self.n_samples = int(n_objects), verify, int(n_samples)
-        self.control_timestep = CONTROL_DT_S  # the environment sets its own (see _environment)
+        self.control_timestep = CONTROL_DT_S  # the environment sets its own (see _make)
         self._contact = ContactModel.from_demo("pinch")
         self._episode: Episode | None = None
-        super().__init__(random=random)
+        self._succeeded = False
+        super().__init__(random=check_random(random))
 
     @property
     def episode(self) -> Episode | None:
         """The current episode's setup (None before the first reset)."""
         return self._episode
+
+    @property
+    def succeeded(self) -> bool:
+        """Whether the current episode has succeeded (it stays so: success is absorbing)."""
+        return self._succeeded
 
     # -- episode setup ------------------------------------------------------------------------
 
@@ -150,6 +179,9 @@ class _GraspTask(base.Task):
         owner = np.where(self._grasp_object >= 0, self._grasp_object, 0)
         self._grasp_in_object = se2.between(self._poses0[owner], self._grasp_pose)
         self._static = self._static_observations(ep)
+        self._succeeded = False
+        if self.targeted:
+            physics.paint_object(ep.object_names[ep.target_object], TARGET_RGBA)
         self._start(physics)
         super().initialize_episode(physics)
 
@@ -188,6 +220,9 @@ class _GraspTask(base.Task):
     def _start(self, physics: Physics) -> None:
         """Per-episode state of a subclass, after the physics holds the new scene."""
 
+    def _on_success(self, physics: Physics) -> None:
+        """What a subclass does on the step the episode succeeds."""
+
     # -- observations ---------------------------------------------------------------------------
 
     def _static_observations(self, ep: Episode) -> dict[str, FloatArray]:
@@ -209,6 +244,7 @@ class _GraspTask(base.Task):
             "tcp_velocity": (3,),
             "aperture": (),
             "fingertip_touch": (2,),
+            "succeeded": (),
             "object_poses": (self.n_objects, 3),
             "candidate_poses": (MAX_CANDIDATES, 3),
             "candidate_apertures": (MAX_CANDIDATES,),
@@ -227,6 +263,7 @@ class _GraspTask(base.Task):
         obs["tcp_velocity"] = physics.tcp_velocity()
         obs["aperture"] = np.float64(physics.aperture())
         obs["fingertip_touch"] = np.any(physics.fingertip_contacts(names), axis=1).astype(np.float64)
+        obs["succeeded"] = np.float64(self._succeeded)
         obs["object_poses"] = physics.object_poses(names)
         for name, value in self._static.items():
             obs[name] = value.copy()
@@ -246,8 +283,9 @@ class _GraspTask(base.Task):
         """The candidate the shaped reward measures against (here: the nearest)."""
         return int(np.argmin(np.hypot(*(grasps[:, :2] - physics.tcp_pose()[:2]).T)))
 
-    def succeeded(self, physics: Physics) -> bool:
-        """An eligible object rose SUCCESS_RISE_M with both fingertips on it."""
+    def lifted(self, physics: Physics) -> bool:
+        """Whether an eligible object is now SUCCESS_RISE_M above its settled height with both
+        fingertips on it (the success test; ``succeeded`` keeps it once true)."""
         ep = self._episode
         if ep is None:
             return False
@@ -260,9 +298,10 @@ class _GraspTask(base.Task):
         return False
 
     def get_reward(self, physics: Physics) -> float:
+        """1 once succeeded, else the shaped reward in [0, MAX_SHAPED_REWARD] (module docstring)."""
         if self._episode is None:
             return 0.0
-        if self.succeeded(physics):
+        if self._succeeded:
             return 1.0
         grasps = self.grasp_poses(physics)
         k = self.reference_grasp(physics, grasps)
@@ -278,11 +317,21 @@ class _GraspTask(base.Task):
         return float(0.5 * reach * (0.5 + 0.5 * aligned) + 0.25 * touching)
 
     def get_termination(self, physics: Physics) -> float | None:
-        return 0.0 if self.succeeded(physics) or self.failed() else None
+        return 0.0 if self.failed() else None
 
     def after_step(self, physics: Physics) -> None:
+        if self._episode is not None and not self._succeeded and self.lifted(physics):
+            self._succeeded = True
+            self._on_success(physics)
         if self.visualize_reward:
             physics.show_reward(self.get_reward(physics))
+
+    def _holding_velocity(self, physics: Physics, xz: FloatArray) -> FloatArray:
+        """(2,) the velocity command (m/s) that holds the TCP at world ``xz`` (2,): the velocity
+        servos alone let a hand that carries an object sink ~2.5 mm/s."""
+        gain = min(HOLD_GAIN_PER_S, 0.5 / self.control_timestep)  # stable at any control step
+        error = xz - physics.tcp_pose()[:2]
+        return np.asarray(np.clip(gain * error, -LIFT_SPEED_M_S, LIFT_SPEED_M_S), dtype=np.float64)
 
     def _checked(self, action: Any, spec: specs.BoundedArray) -> FloatArray:
         """``action`` as float64 of the spec's shape, clipped to its bounds; raises on NaN/inf."""
@@ -308,7 +357,15 @@ class Manual(_GraspTask):
         return specs.BoundedArray(spec.shape, spec.dtype, spec.minimum, spec.maximum, name=names)
 
     def before_step(self, action: Any, physics: Physics) -> None:
-        physics.set_control(self._checked(action, self.action_spec(physics)))
+        ctrl = self._checked(action, self.action_spec(physics))
+        if self._succeeded:  # the absorbing state: the system holds the hand, theta and fingers
+            ctrl = self._hold.copy()
+            ctrl[:2] = self._holding_velocity(physics, self._hold_xz)
+        physics.set_control(ctrl)
+
+    def _on_success(self, physics: Physics) -> None:
+        self._hold = np.array(physics.data.ctrl, dtype=np.float64)
+        self._hold_xz = physics.tcp_pose()[:2]
 
 
 class Assisted(_GraspTask):
@@ -355,13 +412,16 @@ class Assisted(_GraspTask):
                 if tcp[1] < self._z_closed + LIFT_M:
                     self._ctrl[1] = LIFT_SPEED_M_S
                 else:
-                    self._stage, self._stage_s = _Stage.HOLD, 0.0
+                    self._stage, self._stage_s, self._hold_xz = _Stage.HOLD, 0.0, tcp[:2].copy()
+            if self._stage in (_Stage.HOLD, _Stage.DONE):
+                self._ctrl[:2] = self._holding_velocity(physics, self._hold_xz)
             if self._stage is _Stage.HOLD and self._stage_s >= HOLD_S:
                 self._stage = _Stage.DONE
         physics.set_control(self._ctrl)
 
     def failed(self) -> bool:
-        return self._episode is not None and self._stage is _Stage.DONE
+        """The lift and hold ended without a success (a failed grasp)."""
+        return self._episode is not None and self._stage is _Stage.DONE and not self._succeeded
 
     def reference_grasp(self, physics: Physics, grasps: FloatArray) -> int:
         selected = self.step_info.selected if self.step_info is not None else -1
@@ -428,19 +488,19 @@ class GraspTarget(Assisted):
 # -- the task factories ------------------------------------------------------------------------------
 
 
-def _environment(
-    task: _GraspTask, time_limit: float, environment_kwargs: dict[str, Any] | None
+def _make(
+    task_type: type[_GraspTask],
+    time_limit: float,
+    environment_kwargs: dict[str, Any] | None,
+    **task_kwargs: Any,
 ) -> control.Environment:
-    """The environment on an empty scene (the first reset loads the first clutter); the task plans
-    at the environment's control timestep (0.04 s unless ``control_timestep`` or ``n_sub_steps``
-    says otherwise); ``environment_kwargs`` override ``time_limit``."""
+    """The environment of a ``task_type`` task on an empty scene (the first reset loads the first
+    clutter), its settings checked first (``_environment_settings``); the task plans at the
+    environment's control timestep."""
     physics = Physics.from_xml_path(str(model_file("scene.xml")))
-    kwargs: dict[str, Any] = {"time_limit": time_limit}
-    given = dict(environment_kwargs or {})
-    if "n_sub_steps" not in given:
-        kwargs["control_timestep"] = CONTROL_DT_S
-    kwargs.update(given)
-    env = control.Environment(physics, task, **kwargs)
+    settings = environment_settings(time_limit, environment_kwargs, physics.timestep())
+    task = task_type(**task_kwargs)
+    env = control.Environment(physics, task, **settings)
     task.control_timestep = env.control_timestep()
     return env
 
@@ -448,21 +508,28 @@ def _environment(
 @SUITE.add("hard")
 def manual(
     time_limit: float = DEFAULT_TIME_LIMIT_S,
-    random: int | np.random.RandomState | None = None,
+    random: int | np.random.RandomState | np.random.Generator | None = None,
     n_objects: int = DEFAULT_OBJECTS,
     verify: bool = False,
     n_samples: int = DEFAULT_SAMPLES,
     environment_kwargs: dict[str, Any] | None = None,
 ) -> control.Environment:
     """Grasp and lift any object, driving the gripper's actuators directly."""
-    task = Manual(n_objects=n_objects, verify=verify, n_samples=n_samples, random=random)
-    return _environment(task, time_limit, environment_kwargs)
+    return _make(
+        Manual,
+        time_limit,
+        environment_kwargs,
+        n_objects=n_objects,
+        verify=verify,
+        n_samples=n_samples,
+        random=random,
+    )
 
 
 @SUITE.add("easy", "assisted")
 def assisted(
     time_limit: float = DEFAULT_TIME_LIMIT_S,
-    random: int | np.random.RandomState | None = None,
+    random: int | np.random.RandomState | np.random.Generator | None = None,
     n_objects: int = DEFAULT_OBJECTS,
     mode: str = "bayes",
     verify: bool = False,
@@ -470,14 +537,22 @@ def assisted(
     environment_kwargs: dict[str, Any] | None = None,
 ) -> control.Environment:
     """Grasp and lift any object as the user of the assistant (``mode``)."""
-    task = Assisted(mode=mode, n_objects=n_objects, verify=verify, n_samples=n_samples, random=random)
-    return _environment(task, time_limit, environment_kwargs)
+    return _make(
+        Assisted,
+        time_limit,
+        environment_kwargs,
+        mode=mode,
+        n_objects=n_objects,
+        verify=verify,
+        n_samples=n_samples,
+        random=random,
+    )
 
 
 @SUITE.add("benchmarking", "assisted")
 def grasp_target(
     time_limit: float = DEFAULT_TIME_LIMIT_S,
-    random: int | np.random.RandomState | None = None,
+    random: int | np.random.RandomState | np.random.Generator | None = None,
     n_objects: int = DEFAULT_OBJECTS,
     mode: str = "bayes",
     verify: bool = False,
@@ -485,5 +560,13 @@ def grasp_target(
     environment_kwargs: dict[str, Any] | None = None,
 ) -> control.Environment:
     """Grasp and lift the designated target object as the user of the assistant (``mode``)."""
-    task = GraspTarget(mode=mode, n_objects=n_objects, verify=verify, n_samples=n_samples, random=random)
-    return _environment(task, time_limit, environment_kwargs)
+    return _make(
+        GraspTarget,
+        time_limit,
+        environment_kwargs,
+        mode=mode,
+        n_objects=n_objects,
+        verify=verify,
+        n_samples=n_samples,
+        random=random,
+    )

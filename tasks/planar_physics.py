@@ -20,6 +20,9 @@ from mjassist.scene import Scene
 FloatArray = NDArray[np.float64]
 
 TIP_SUCCESS_RGBA = np.array([0.2, 0.9, 0.3, 1.0])  # visualize_reward: fingertips turn green
+# The target object in renders: magenta, as its outline in trial videos (mjassist.video), and in
+# no prop's palette (mjassist.objects.PALETTE).
+TARGET_RGBA = np.array([1.0, 0.0, 1.0, 1.0])
 _TCP_JOINTS = ["gripper_x", "gripper_z", "gripper_theta"]
 
 
@@ -76,6 +79,13 @@ class Physics(mujoco.Physics):
     def grasping(self, names: list[str]) -> NDArray[np.bool_]:
         """(n,) whether both fingertips touch each named object."""
         return np.all(self.fingertip_contacts(names), axis=0)
+
+    def paint_object(self, name: str, rgba: NDArray[np.float64]) -> None:
+        """Colour every geom of the named object (a top-level body) ``rgba`` (4,) in renders; the
+        physics is untouched, and the next ``load_scene`` brings back the scene's colours."""
+        model = self.model
+        body = model.name2id(name, "body")
+        model.geom_rgba[model.body_rootid[model.geom_bodyid] == body] = rgba
 
     def show_reward(self, reward: float) -> None:
         """Tint the fingertips from their own colour to green as ``reward`` (in [0, 1]) rises."""

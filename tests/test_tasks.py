@@ -1,8 +1,10 @@
 """The dm_control task suite (mjassist.tasks): dm_env conformance and dm_control's suite checks on
-every registered task, action handling, and scripted policies that succeed.
+every registered task, settings and action handling, the reward (scripted policies succeed and
+earn far more than random or dawdling ones) and the target shown in renders.
 
-Scenes are small (3 objects) and episodes short (time limits of 0.4-1 s, 10-25 steps) to keep the
-run time modest; episode setup (scene, scan, grasps, plan) is about 0.2 s.
+Scenes are small (2-3 objects) and episodes short (time limits of 0.4-1 s, 10-25 steps, and 5 s
+for the 20-episode return comparisons) to keep the run time modest; episode setup (scene, scan,
+grasps, plan) is about 0.2 s.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ planar_physics = tasks.planar_physics
 MAX_CANDIDATES = planar_grasp.MAX_CANDIDATES
 RandomPolicy, ScriptedPolicy = planar_grasp.RandomPolicy, planar_grasp.ScriptedPolicy
 
-SMALL = {"n_objects": 3}
+SMALL = {"n_objects": 3, "n_samples": 200}  # fewer grasp samples: setup ~0.25 s, not ~0.6 s
 SHORT_S = 0.4  # 10 control steps
 TASKS = [pytest.param(d, t, id=f"{d}-{t}") for d, t in tasks.ALL_TASKS]
 
@@ -33,7 +35,7 @@ STATIC = {"candidate_poses", "candidate_apertures", "target_grasp"}
 # Indices into the plan, constant within an episode: checked against the episode's plan instead.
 PLAN_INDICES = {"candidate_mask", "target_candidate"}
 # Rarely non-zero under random actions (as dm_control's suite test exempts touch sensors).
-RARE = {"fingertip_touch"}
+RARE = {"fingertip_touch", "succeeded"}
 # One-hot: only the array as a whole must change (a slot may never be selected).
 ONE_HOT = {"selected"}
 # Per-candidate arrays whose padding slots (candidate_mask 0) are exactly 0 and may stay so.
@@ -112,6 +114,103 @@ def test_unknown_names_raise_listing_the_valid_ones() -> None:
         make("grasp_target", mode="manual")
     with pytest.raises(mja.InvalidArgumentError, match="n_objects"):
         make("manual", n_objects=0)
+
+
+NAN, INF = float("nan"), float("inf")
+BAD_SETTINGS = [
+    # (task_kwargs, environment_kwargs, error, what the message must say)
+    ({"time_limit": NAN}, None, mja.InvalidArgumentError, r"task time_limit must be > 0 s.*got nan"),
+    (
+        {"time_limit": 0.0},
+        None,
+        mja.InvalidArgumentError,
+        r"time_limit must be > 0 s \(inf for no limit\); got 0.0",
+    ),
+    ({"time_limit": -1}, None, mja.InvalidArgumentError, r"time_limit .*got -1"),
+    ({"time_limit": "5"}, None, mja.InvalidTypeError, r"time_limit must be a number of seconds; got '5'"),
+    ({"time_limit": True}, None, mja.InvalidTypeError, r"time_limit .*got True"),
+    ({}, {"time_limit": NAN}, mja.InvalidArgumentError, r"environment time_limit must be > 0 s.*got nan"),
+    ({}, {"time_limit": -INF}, mja.InvalidArgumentError, r"environment time_limit .*got -inf"),
+    ({}, {"n_sub_steps": 0}, mja.InvalidArgumentError, r"n_sub_steps must be >= 1 .*got 0"),
+    ({}, {"n_sub_steps": -3}, mja.InvalidArgumentError, r"n_sub_steps must be >= 1 .*got -3"),
+    ({}, {"n_sub_steps": 2.5}, mja.InvalidTypeError, r"n_sub_steps must be an integer >= 1; got 2.5"),
+    ({}, {"n_sub_steps": True}, mja.InvalidTypeError, r"n_sub_steps .*got True"),
+    (
+        {},
+        {"control_timestep": NAN},
+        mja.InvalidArgumentError,
+        r"control_timestep must be a positive multiple of the physics timestep 0.002 s .*got nan",
+    ),
+    ({}, {"control_timestep": INF}, mja.InvalidArgumentError, r"control_timestep .*got inf"),
+    ({}, {"control_timestep": 0.0}, mja.InvalidArgumentError, r"control_timestep .*got 0.0"),
+    ({}, {"control_timestep": -0.04}, mja.InvalidArgumentError, r"control_timestep .*got -0.04"),
+    ({}, {"control_timestep": 0.001}, mja.InvalidArgumentError, r"control_timestep .*got 0.001"),
+    ({}, {"control_timestep": 0.005}, mja.InvalidArgumentError, r"control_timestep .*got 0.005"),
+    (
+        {},
+        {"control_timestep": "0.04"},
+        mja.InvalidTypeError,
+        r"control_timestep must be a number of seconds; got '0.04'",
+    ),
+    ({}, {"control_timestep": 0.04, "n_sub_steps": 20}, mja.InvalidArgumentError, r"not both"),
+    (
+        {},
+        {"timelimit": 5.0},
+        mja.InvalidArgumentError,
+        r"unknown environment_kwargs \['timelimit'\]; accepted: .*'time_limit'",
+    ),
+    ({}, {"flat_observation": "yes"}, mja.InvalidTypeError, r"flat_observation must be a bool; got 'yes'"),
+    ({}, [("time_limit", 1.0)], mja.InvalidTypeError, r"environment_kwargs must be a dict or None"),
+    ({"random": -1}, None, mja.InvalidArgumentError, r"random must be a seed in \[0, 2\*\*32 - 1\]; got -1"),
+    ({"random": 2**32}, None, mja.InvalidArgumentError, r"random must be a seed .*got 4294967296"),
+    (
+        {"random": 1.5},
+        None,
+        mja.InvalidTypeError,
+        r"random must be an int seed, a numpy RandomState or Generator, or None; got 1.5",
+    ),
+    ({"random": "0"}, None, mja.InvalidTypeError, r"random must be .*got '0'"),
+    ({"n_objects": 13}, None, mja.InvalidArgumentError, r"n_objects must be in \[1, 12\]; got 13"),
+    ({"n_objects": 2.0}, None, mja.InvalidTypeError, r"n_objects must be an integer; got 2.0"),
+    ({"n_samples": 0}, None, mja.InvalidArgumentError, r"n_samples must be in \[1, 100000\]; got 0"),
+    ({"verify": "yes"}, None, mja.InvalidTypeError, r"verify must be a bool; got 'yes'"),
+]
+
+
+@pytest.mark.parametrize(
+    ("task_kwargs", "environment_kwargs", "error", "message"),
+    BAD_SETTINGS,
+    ids=[repr(t or e) for t, e, *_ in BAD_SETTINGS],
+)
+def test_bad_settings_raise_the_library_errors_when_loading(
+    task_kwargs, environment_kwargs, error, message
+) -> None:
+    for task in ("manual", "grasp_target"):
+        with pytest.raises(error, match=message) as info:
+            tasks.load("planar_grasp", task, task_kwargs=task_kwargs, environment_kwargs=environment_kwargs)
+        assert isinstance(info.value, mja.MjassistError) and "\n" not in str(info.value)
+
+
+def test_bad_task_kwargs_and_flags_raise_the_library_errors() -> None:
+    with pytest.raises(mja.InvalidTypeError, match="task_kwargs must be a dict or None"):
+        tasks.load("planar_grasp", "manual", task_kwargs=[("random", 0)])
+    with pytest.raises(mja.InvalidTypeError, match="visualize_reward must be a bool; got 1"):
+        tasks.load("planar_grasp", "manual", visualize_reward=1)
+    with pytest.raises(mja.InvalidArgumentError, match="choose one of"):
+        tasks.load("planar_grasp", "assisted", task_kwargs={"mode": None})
+
+
+def test_good_settings_are_accepted() -> None:
+    env = make("manual", time_limit=INF, environment_kwargs={"control_timestep": 0.06, "legacy_step": False})
+    assert env.control_timestep() == pytest.approx(0.06)
+    env = make("assisted", time_limit=1, environment_kwargs={"time_limit": 0.4, "n_sub_steps": np.int64(10)})
+    assert env.control_timestep() == pytest.approx(0.02)
+    # A numpy Generator is taken as the task's random state: the same seed, the same scenes.
+    poses = []
+    for _ in range(2):
+        env = make("manual", seed=np.random.default_rng(7))
+        poses.append(env.reset().observation["object_poses"])
+    np.testing.assert_array_equal(*poses)
 
 
 # -- dm_control's suite checks, on every task --------------------------------------------------------
@@ -266,21 +365,78 @@ def test_nan_actions_raise_and_leave_the_environment_usable(domain: str, task: s
 
 
 @pytest.mark.parametrize("task", ["assisted", "grasp_target", "manual"])
-def test_a_scripted_policy_succeeds(task: str) -> None:
-    env = tasks.load("planar_grasp", task, task_kwargs={"random": 1, "time_limit": 15.0})
+def test_a_scripted_policy_succeeds_and_success_is_absorbing(task: str) -> None:
+    """5-object clutter; success pays 1 a step to the time limit while the system holds the object."""
+    env = tasks.load("planar_grasp", task, task_kwargs={"random": 1, "time_limit": 7.0})
     policy = ScriptedPolicy(env)
     for _ in range(2):
-        time_step, rewards = env.reset(), []
+        time_step, rewards, succeeded = env.reset(), [], []
         ep = env.task.episode
         while not time_step.last():
             time_step = env.step(policy(time_step))
             rewards.append(time_step.reward)
-        assert time_step.reward == 1.0 and time_step.discount == 0.0, f"no success (seed {ep.seed})"
-        assert max(rewards[:-1]) <= 0.75 and rewards[-2] > 0.5  # shaped, then the bonus
+            succeeded.append(time_step.observation["succeeded"])
+        assert env.task.succeeded and time_step.discount == 1.0, f"no success (seed {ep.seed})"
+        k = succeeded.index(1.0)  # the step of success
+        assert all(succeeded[k:]) and rewards[k:] == [1.0] * (len(rewards) - k)
+        assert len(rewards) - k >= 10  # absorbing for a while, not only at the last step
+        assert max(rewards[:k]) <= planar_grasp.MAX_SHAPED_REWARD and rewards[k - 1] > 0.5  # shaped, then 1
         names = ep.object_names
         risen = env.physics.object_heights(names) - np.array([o.pose[1] for o in ep.scene.objects])
         held = env.physics.grasping(names) & (risen >= planar_grasp.SUCCESS_RISE_M)
-        assert held[ep.target_object] if task == "grasp_target" else held.any()
+        assert held[ep.target_object] if task == "grasp_target" else held.any()  # still held at the end
+
+
+RETURN_EPISODES = 20
+RETURN_TASK_KWARGS = {"random": 0, "n_objects": 2, "n_samples": 100, "time_limit": 5.0}  # 125 steps
+
+
+def episode_return(env: control.Environment, policy) -> tuple[float, bool]:
+    """The undiscounted return of one episode of ``policy`` and whether it succeeded."""
+    time_step, total = env.reset(), 0.0
+    while not time_step.last():
+        time_step = env.step(policy(time_step))
+        assert 0.0 <= time_step.reward <= 1.0
+        total += time_step.reward
+    return total, env.task.succeeded
+
+
+class Dawdler(ScriptedPolicy):
+    """``manual``: the scripted approach, then it hovers at the grasp with open fingers forever,
+    as near the shaped reward's most as a policy that never succeeds can stay."""
+
+    def __call__(self, time_step) -> np.ndarray:
+        action = super().__call__(time_step)
+        action[3] = self._aperture  # never close
+        if self._closed_s >= 0.0:
+            action[:2] = 0.0  # nor lift
+        return action
+
+
+@pytest.mark.parametrize("task", ["manual", "assisted", "grasp_target"])
+def test_success_is_worth_far_more_than_random_or_dawdling(task: str) -> None:
+    """Over 20 paired episodes (the same seed gives the same scenes), the scripted policy succeeds
+    in most and its mean return is at least 5x the random policy's; in ``manual`` it also beats,
+    scene by scene, a policy that reaches the grasp and hovers there (the most a policy that never
+    succeeds can farm from the shaping, whatever the time limit)."""
+    env = tasks.load("planar_grasp", task, task_kwargs=RETURN_TASK_KWARGS)
+    scripted = [episode_return(env, ScriptedPolicy(env)) for _ in range(RETURN_EPISODES)]
+    env = tasks.load("planar_grasp", task, task_kwargs=RETURN_TASK_KWARGS)
+    random_policy = RandomPolicy(env.action_spec(), seed=0)
+    random = [episode_return(env, random_policy) for _ in range(RETURN_EPISODES)]
+    scripted_mean = np.mean([r for r, _ in scripted])
+    random_mean = np.mean([r for r, _ in random])
+    assert np.mean([s for _, s in scripted]) >= 0.8 and not any(s for _, s in random)
+    # Measured (seeds 0 and 1): 65-70 against 7-9.5, 7-9x. Under the former reward (1 at the
+    # success, which ended the episode) the scripted policy earned ~32 here, ~3.5x, and the
+    # dawdler below beat it; at the default 20 s random actions out-earned it.
+    assert scripted_mean >= 5.0 * random_mean, (scripted_mean, random_mean)
+    if task == "manual":
+        env = tasks.load("planar_grasp", task, task_kwargs=RETURN_TASK_KWARGS)
+        dawdler = Dawdler(env)
+        for succeeding, ok in scripted[:5]:  # the same 5 scenes
+            dawdling, dawdled_ok = episode_return(env, dawdler)
+            assert ok and not dawdled_ok and succeeding > dawdling, (succeeding, dawdling)
 
 
 def test_a_failed_grasp_ends_the_assisted_episode() -> None:
@@ -299,7 +455,10 @@ def test_a_failed_grasp_ends_the_assisted_episode() -> None:
 
 def test_rendering_and_reward_visualisation() -> None:
     env = tasks.load(
-        "planar_grasp", "grasp_target", task_kwargs={"random": 0, **SMALL}, visualize_reward=True
+        "planar_grasp",
+        "grasp_target",
+        task_kwargs={"random": 0, "time_limit": 5.0, **SMALL},
+        visualize_reward=True,
     )
     time_step = env.reset()
     pixels = env.physics.render(120, 160, camera_id="front")
@@ -310,3 +469,46 @@ def test_rendering_and_reward_visualisation() -> None:
         time_step = env.step(policy(time_step))
     np.testing.assert_allclose(env.physics.named.model.mat_rgba["tip_mat"], planar_physics.TIP_SUCCESS_RGBA)
     assert not np.allclose(before, planar_physics.TIP_SUCCESS_RGBA)
+
+
+def project(physics, point: np.ndarray, camera: str, height: int, width: int) -> np.ndarray:
+    """(2,) the pixel (column, row) of world ``point`` in a ``height`` x ``width`` render."""
+    eye = physics.named.data.cam_xpos[camera]
+    R_world_cam = physics.named.data.cam_xmat[camera].reshape(3, 3)
+    p_cam = R_world_cam.T @ (point - eye)  # the camera looks along its -z, x right, y up
+    f = 0.5 * height / math.tan(math.radians(physics.named.model.cam_fovy[camera]) / 2.0)
+    return np.array([width / 2.0 + f * p_cam[0] / -p_cam[2], height / 2.0 - f * p_cam[1] / -p_cam[2]])
+
+
+def magenta(pixels: np.ndarray) -> np.ndarray:
+    """(h, w) where a render shows TARGET_RGBA (magenta), lit or in shade."""
+    r, g, b = (pixels[..., i].astype(int) for i in range(3))
+    return (r > 120) & (b > 120) & (g < 0.5 * np.minimum(r, b))
+
+
+def test_the_target_is_marked_in_renders() -> None:
+    env = make("grasp_target", seed=3)
+    h, w = 240, 320
+    for _ in range(2):
+        env.reset()
+        physics, ep = env.physics, env.task.episode
+        marked = physics.render(h, w, camera_id="front")
+        target = physics.model.body_rootid[physics.model.geom_bodyid] == physics.model.name2id(
+            ep.object_names[ep.target_object], "body"
+        )
+        np.testing.assert_array_equal(
+            physics.model.geom_rgba[target], [planar_grasp.TARGET_RGBA] * target.sum()
+        )
+        others = (ep.scene.geom_object >= 0) & ~target
+        np.testing.assert_array_equal(physics.model.geom_rgba[others], ep.scene.model.geom_rgba[others])
+        mask = magenta(marked)
+        assert mask.sum() > 20, "no magenta target in the render"
+        rows, cols = np.nonzero(mask)
+        centre = physics.data.geom_xpos[target].mean(axis=0)
+        col, row = project(physics, centre, "front", h, w)
+        assert abs(np.mean(cols) - col) < 8 and abs(np.mean(rows) - row) < 8, (
+            (np.mean(cols), np.mean(rows)),
+            (col, row),
+        )
+        physics.model.geom_rgba[target] = ep.scene.model.geom_rgba[target]  # unmarked: no magenta
+        assert not magenta(physics.render(h, w, camera_id="front")).any()

@@ -5,7 +5,9 @@
 
 Renders ``env.physics.render`` offscreen (camera ``front`` by default) every control step into
 ``<out>/<domain>_<task>_<policy>.mp4`` (default ``out/run_task/``) at real time, and prints one
-JSON line per episode (steps, return, success, setup time) and a summary.
+JSON line per episode (steps, return, success and the step it came at, setup time) and a summary.
+Success is absorbing (the episode runs on to its time limit, paying 1 a step). Bad settings print
+one line and exit with 2.
 """
 
 from __future__ import annotations
@@ -13,12 +15,14 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from mjassist import tasks
+import mjassist.tasks as tasks
+from mjassist.errors import InvalidArgumentError, MjassistError
 from mjassist.video import Mp4Writer
 
 log = logging.getLogger("run_task")
@@ -34,6 +38,7 @@ def parse_args() -> argparse.Namespace:
     p.add_argument("--time-limit", type=float, default=None, help="seconds per episode (task default: 20)")
     p.add_argument("--objects", type=int, default=None, help="objects per scene (task default: 5)")
     p.add_argument("--mode", default=None, help="assistant mode of the assisted tasks (default: bayes)")
+    p.add_argument("--samples", type=int, default=None, help="grasp samples per scene (task default: 2000)")
     p.add_argument("--width", type=int, default=640)
     p.add_argument("--height", type=int, default=480)
     p.add_argument("--camera", default="front")
@@ -45,10 +50,21 @@ def main() -> None:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     args = parse_args()
     task_kwargs: dict[str, object] = {"random": args.seed}
-    for key, value in (("time_limit", args.time_limit), ("n_objects", args.objects), ("mode", args.mode)):
+    for key, value in (
+        ("time_limit", args.time_limit),
+        ("n_objects", args.objects),
+        ("mode", args.mode),
+        ("n_samples", args.samples),
+    ):
         if value is not None:
             task_kwargs[key] = value
-    env = tasks.load(args.domain, args.task, task_kwargs=task_kwargs, visualize_reward=True)
+    try:
+        if args.episodes < 1:
+            raise InvalidArgumentError(f"--episodes must be >= 1; got {args.episodes}")
+        env = tasks.load(args.domain, args.task, task_kwargs=task_kwargs, visualize_reward=True)
+    except MjassistError as err:
+        print(f"run_task: error: {err}", file=sys.stderr)
+        sys.exit(2)
     pg = tasks.planar_grasp
     policy = (
         pg.ScriptedPolicy(env) if args.policy == "scripted" else pg.RandomPolicy(env.action_spec(), args.seed)
@@ -59,21 +75,23 @@ def main() -> None:
     t0 = time.perf_counter()
     with Mp4Writer(path, width=args.width, height=args.height, fps=fps) as video:
         for i in range(args.episodes):
-            time_step, ret, steps = env.reset(), 0.0, 0
+            time_step, ret, steps, success_step = env.reset(), 0.0, 0, None
             video.write(env.physics.render(args.height, args.width, camera_id=args.camera))
             while not time_step.last():
                 time_step = env.step(policy(time_step))
                 ret, steps = ret + float(time_step.reward), steps + 1
+                if success_step is None and env.task.succeeded:
+                    success_step = steps
                 video.write(env.physics.render(args.height, args.width, camera_id=args.camera))
             ep = env.task.episode
-            success = time_step.reward == 1.0 and time_step.discount == 0.0
             record = {
                 "episode": i,
                 "scene_seed": ep.seed,
                 "candidates": len(ep.plan.bank),
                 "steps": steps,
                 "return": round(ret, 3),
-                "success": bool(success),
+                "success": success_step is not None,
+                "success_step": success_step,
                 "setup_s": round(ep.setup_time_s, 3),
             }
             episodes.append(record)
