@@ -28,9 +28,18 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mjassist.errors import InvalidArgumentError, InvalidTypeError
+from mjassist.checks import brief as _brief
+from mjassist.checks import real as _real
+from mjassist.errors import InvalidArgumentError, InvalidTypeError, NumericalError
 from mjassist.grasps import MAX_APERTURE_M, MIN_APERTURE_M
-from mjassist.intent import IDLE_SPEED_M_S, IntentEstimator, IntentMode
+from mjassist.intent import (
+    IDLE_SPEED_M_S,
+    IntentEstimator,
+    IntentMode,
+    check_options,
+    checked_pose,
+    checked_velocity,
+)
 from mjassist.lqr import PAPER_SCHEDULE, CostSchedule, GainTable, solve_gains
 from mjassist.trajectory import TrajectoryBank
 
@@ -39,6 +48,16 @@ FloatArray = NDArray[np.float64]
 MAX_SPEED_M_S = 0.5  # the vx, vz servos' range
 BASIN_CUTOFF = 3.0  # basin widths beyond which the weight is exactly 0
 HOME_GAIN_PER_S = 8.0  # homing onto the grasp once the keys are released: 5 mm -> 1.5 mm in 0.15 s
+MAX_PULL = 100.0  # beyond this the feedback saturates the servos anyway (K ~ 1-1.6 1/s)
+INTENT_OPTIONS = ("cost", "beta", "cap", "idle_relax", "hysteresis")
+
+
+def _flag(name: str, value: object) -> bool:
+    if value is True or value is False:
+        return value
+    if not isinstance(value, np.bool_):
+        raise InvalidTypeError(f"{name} must be a bool; got {_brief(value)} of type {type(value).__name__}")
+    return bool(value)
 
 
 class Mode(StrEnum):
@@ -55,7 +74,7 @@ class Mode(StrEnum):
             return cls(value)  # type: ignore[arg-type]  # any value: a bad one is the error below
         except ValueError:
             raise InvalidArgumentError(
-                f"unknown mode {value!r}; choose one of {[m.value for m in cls]}"
+                f"unknown mode {_brief(value)}; choose one of {[m.value for m in cls]}"
             ) from None
 
 
@@ -73,33 +92,35 @@ class UserInput:
     close: bool = False
     open: bool = False
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "velocity", checked_velocity(self.velocity))
+        object.__setattr__(self, "rotate_rad_s", _real("rotate_rad_s", self.rotate_rad_s, lo=-math.inf))
+        object.__setattr__(self, "close", _flag("close", self.close))
+        object.__setattr__(self, "open", _flag("open", self.open))
+
     @classmethod
     def coerce(cls, value: UserInput | ArrayLike) -> UserInput:
         """``value`` as a checked UserInput; a bare (2,) array is a velocity."""
-        given = value if isinstance(value, UserInput) else None
-        v = given.velocity if given is not None else value
-        try:
-            arr = np.asarray(v, dtype=float)
-        except (TypeError, ValueError) as err:
-            raise InvalidTypeError(f"user velocity must be 2 numbers (m/s); got {v!r}") from err
-        if arr.shape != (2,) or not (math.isfinite(arr[0]) and math.isfinite(arr[1])):
-            raise InvalidArgumentError(f"user velocity must be 2 finite numbers (m/s); got {v!r}")
-        if given is None:
-            return cls(arr)
-        if not math.isfinite(given.rotate_rad_s):
-            raise InvalidArgumentError(f"rotate_rad_s must be finite; got {given.rotate_rad_s}")
-        return cls(arr, float(given.rotate_rad_s), bool(given.close), bool(given.open))
+        if isinstance(value, UserInput):  # checked again: its velocity array may have changed since
+            return cls(value.velocity, value.rotate_rad_s, value.close, value.open)
+        return cls(value)  # type: ignore[arg-type]  # checked in __post_init__
 
 
 @dataclass(frozen=True)
 class Command:
     """Actuator targets: ``velocity`` (2,) m/s for vx, vz; ``theta_rad`` and ``aperture_m`` for
-    the position servos; ``closing`` once the fingers were told to close."""
+    the position servos; ``closing`` once the fingers were told to close. All finite."""
 
     velocity: FloatArray
     theta_rad: float
     aperture_m: float
     closing: bool
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "velocity", checked_velocity(self.velocity, "velocity"))
+        _real("theta_rad", self.theta_rad, lo=-math.inf)
+        _real("aperture_m", self.aperture_m, lo=-math.inf)
+        _flag("closing", self.closing)
 
     @property
     def ctrl(self) -> FloatArray:
@@ -145,19 +166,29 @@ class Assistant:
         self.mode = Mode.parse(mode)
         if not isinstance(bank, TrajectoryBank):
             raise InvalidTypeError(f"bank must be a TrajectoryBank; got {type(bank).__name__}")
-        for name, v in (("pull", pull), ("blend_margin", blend_margin)):
-            if not (np.isfinite(v) and v >= 0.0):
-                raise InvalidArgumentError(f"{name} must be finite and >= 0; got {v}")
-        for name, v in (
-            ("basin_m", basin_m),
-            ("theta_rate_rad_s", theta_rate_rad_s),
-            ("close_tolerance_m", close_tolerance_m),
-            ("close_precision_m", close_precision_m),
-            ("settle_s", settle_s),
-            ("close_tolerance_rad", close_tolerance_rad),
-        ):
-            if not (np.isfinite(v) and v > 0.0):
-                raise InvalidArgumentError(f"{name} must be finite and > 0; got {v}")
+        if not isinstance(schedule, CostSchedule):
+            raise InvalidTypeError(f"schedule must be a CostSchedule; got {type(schedule).__name__}")
+        if gains is not None:
+            if not isinstance(gains, GainTable):
+                raise InvalidTypeError(f"gains must be a GainTable or None; got {type(gains).__name__}")
+            if not math.isclose(gains.dt_s, bank.dt_s):
+                raise InvalidArgumentError(
+                    f"gains are for a {gains.dt_s} s control step but the bank's is {bank.dt_s} s"
+                )
+        unknown = sorted(set(intent_options) - set(INTENT_OPTIONS))
+        if unknown:
+            raise InvalidTypeError(
+                f"unknown Assistant option(s) {unknown}; choose from {list(INTENT_OPTIONS)}"
+            )
+        check_options(**intent_options)
+        pull = _real("pull", pull, lo=0.0, hi=MAX_PULL)
+        blend_margin = _real("blend_margin", blend_margin, lo=0.0)
+        basin_m = _real("basin_m", basin_m, lo=0.0, lo_open=True)
+        theta_rate_rad_s = _real("theta_rate_rad_s", theta_rate_rad_s, lo=0.0, lo_open=True)
+        close_tolerance_m = _real("close_tolerance_m", close_tolerance_m, lo=0.0, lo_open=True)
+        close_precision_m = _real("close_precision_m", close_precision_m, lo=0.0, lo_open=True)
+        settle_s = _real("settle_s", settle_s, lo=0.0, lo_open=True)
+        close_tolerance_rad = _real("close_tolerance_rad", close_tolerance_rad, lo=0.0, lo_open=True)
         self.bank, self.dt_s = bank, bank.dt_s
         self.gains = gains if gains is not None else solve_gains(schedule, bank.dt_s, bank.states.shape[1])
         self.pull, self.basin_m, self.theta_rate = pull, basin_m, theta_rate_rad_s
@@ -178,8 +209,10 @@ class Assistant:
         self.reset(np.zeros(3), MAX_APERTURE_M)
 
     def reset(self, pose: ArrayLike, aperture_m: float) -> None:
-        """Start a reach from gripper ``pose`` (3,) with the fingers at ``aperture_m``."""
-        pose = _pose(pose)
+        """Start a reach from gripper ``pose`` (3,) (finite, |x|, |z| <= ``MAX_ABS_POSITION_M``)
+        with the fingers at ``aperture_m`` (finite; clipped to the actuator's range)."""
+        pose = checked_pose(pose)
+        _real("aperture_m", aperture_m, lo=-math.inf)
         self._theta = float(pose[2])
         self._aperture = float(np.clip(aperture_m, MIN_APERTURE_M, MAX_APERTURE_M))
         self._closing = False
@@ -191,8 +224,10 @@ class Assistant:
             self.estimator.reset(pose)
 
     def step(self, pose: ArrayLike, user: UserInput | ArrayLike) -> tuple[Command, StepInfo]:
-        """One control step from the gripper's ``pose`` (3,) and the user's input."""
-        pose = _pose(pose)
+        """One control step from the gripper's ``pose`` (3,) and the user's input (a UserInput or
+        a (2,) velocity, m/s). Bad input raises InvalidArgumentError / InvalidTypeError and leaves
+        the assistant as it was; a non-finite command (a numerical failure) raises NumericalError."""
+        pose = checked_pose(pose)
         user = UserInput.coerce(user)
         events: list[str] = []
         if self._first and self.fallback:
@@ -303,6 +338,10 @@ class Assistant:
     def _command(self, velocity: FloatArray) -> Command:
         aperture = MIN_APERTURE_M if self._closing else self._aperture
         v = np.minimum(np.maximum(velocity, -MAX_SPEED_M_S), MAX_SPEED_M_S)
+        if not (math.isfinite(v[0]) and math.isfinite(v[1]) and math.isfinite(self._theta)):
+            raise NumericalError(
+                f"the assistant computed a non-finite command: velocity {v}, theta {self._theta}"
+            )
         return Command(v, self._theta, aperture, self._closing)
 
 
@@ -312,10 +351,3 @@ def _lead(costs: FloatArray) -> float:
         return 1.0
     c1, c2 = np.partition(costs, 1)[:2]
     return float(1.0 - c1 / c2) if c2 > 0 else 0.0
-
-
-def _pose(pose: ArrayLike) -> FloatArray:
-    arr = np.asarray(pose, dtype=float)
-    if arr.shape != (3,) or not (math.isfinite(arr[0]) and math.isfinite(arr[1]) and math.isfinite(arr[2])):
-        raise InvalidArgumentError(f"pose must be 3 finite numbers (x, z, theta); got {pose!r}")
-    return arr

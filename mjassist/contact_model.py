@@ -16,11 +16,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mjassist import se2
-from mjassist.datafile import load_npz, save_npz
+from mjassist.checks import brief as _brief
+from mjassist.checks import real as _real
+from mjassist.datafile import data_path, load_npz, save_npz
 from mjassist.demo import Demonstration, load_demo
 from mjassist.errors import DataFileError, InvalidArgumentError, InvalidTypeError
 from mjassist.features import SurfaceFeatures, scan
 from mjassist.grasps import FINGERTIP_RADIUS_M
+from mjassist.kde import MAX_ABS_CURVATURE_PER_M
 
 FloatArray = NDArray[np.float64]
 
@@ -28,7 +31,22 @@ MODEL_KIND = "mjassist-contact-model"
 MODEL_VERSION = 1
 LINKS = ("left", "right")
 DEFAULT_CUTOFF_M = 0.01  # Kopicki et al.'s reference implementation
+CUTOFF_RANGE_M = (0.002, 0.05)
 MIN_CONTACTS = 3
+# A contact's link lies within the cut-off of the fingertip sphere around the feature: its
+# offset |z_j| is at most cutoff_m + FINGERTIP_RADIUS_M, up to this rounding.
+_OFFSET_TOLERANCE_M = 1e-9
+
+
+def _real_array(name: str, value: object) -> FloatArray:
+    """``value`` as a float64 array (the same object if it already is one)."""
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError) as err:
+        raise InvalidTypeError(f"{name} must be an array of real numbers; got {_brief(value)}") from err
+    if arr.dtype.kind not in "iuf":
+        raise InvalidTypeError(f"{name} must be an array of real numbers; got dtype {arr.dtype}")
+    return arr.astype(np.float64, copy=False)
 
 
 @dataclass(frozen=True)
@@ -42,17 +60,32 @@ class LinkContacts:
     distance_m: FloatArray
 
     def __post_init__(self) -> None:
-        n = len(self.link_in_feature)
-        if self.link_in_feature.shape != (n, 3) or n < MIN_CONTACTS:
+        for name in ("link_in_feature", "curvature", "weights", "distance_m"):
+            object.__setattr__(self, name, _real_array(name, getattr(self, name)))
+        shape = self.link_in_feature.shape
+        n = shape[0] if len(shape) == 2 else 0
+        if shape != (n, 3) or n < MIN_CONTACTS:
             raise InvalidArgumentError(
-                f"a link needs at least {MIN_CONTACTS} contacts as (n, 3) poses; "
-                f"got {self.link_in_feature.shape}"
+                f"a link needs at least {MIN_CONTACTS} contacts as (n, 3) poses; got {shape}"
             )
         for name in ("curvature", "weights", "distance_m"):
             if getattr(self, name).shape != (n,):
                 raise InvalidArgumentError(f"{name} must have shape ({n},); got {getattr(self, name).shape}")
+        for name in ("link_in_feature", "curvature", "weights", "distance_m"):
+            if not np.all(np.isfinite(getattr(self, name))):
+                raise InvalidArgumentError(f"{name} must be finite; it holds NaN or inf")
         if not np.isclose(self.weights.sum(), 1.0) or np.any(self.weights < 0):
-            raise InvalidArgumentError("contact weights must be non-negative and sum to 1")
+            raise InvalidArgumentError(
+                f"contact weights must be non-negative and sum to 1; got min {self.weights.min():.3g}, "
+                f"sum {self.weights.sum():.6g}"
+            )
+        if np.any(self.distance_m < 0.0):
+            raise InvalidArgumentError(f"distance_m must be >= 0; got min {self.distance_m.min():.3g} m")
+        if np.any(np.abs(self.curvature) > MAX_ABS_CURVATURE_PER_M):
+            raise InvalidArgumentError(
+                f"curvature must be within +-{MAX_ABS_CURVATURE_PER_M:g} 1/m; "
+                f"got {np.abs(self.curvature).max():.3g}"
+            )
 
     def __len__(self) -> int:
         return len(self.link_in_feature)
@@ -67,6 +100,35 @@ class ContactModel:
     lambda_per_m2: float
     demo_name: str
 
+    def __post_init__(self) -> None:
+        links = self.links
+        if not (isinstance(links, tuple | list) and len(links) == 2):
+            raise InvalidTypeError(f"links must be a (left, right) pair of LinkContacts; got {_brief(links)}")
+        for name, link in zip(LINKS, links, strict=True):
+            if not isinstance(link, LinkContacts):
+                raise InvalidTypeError(f"the {name} link must be LinkContacts; got {type(link).__name__}")
+        object.__setattr__(self, "links", tuple(links))
+        cutoff = _real("cutoff_m", self.cutoff_m, *CUTOFF_RANGE_M, unit="m")
+        object.__setattr__(self, "cutoff_m", cutoff)
+        object.__setattr__(
+            self, "lambda_per_m2", _real("lambda_per_m2", self.lambda_per_m2, 0.0, np.inf, unit="1/m^2")
+        )
+        if not isinstance(self.demo_name, str):
+            raise InvalidTypeError(f"demo_name must be a str; got {type(self.demo_name).__name__}")
+        for name, link in zip(LINKS, self.links, strict=True):
+            # Every contact lies within the cut-off of the link (that is what makes it one).
+            if link.distance_m.max() > cutoff:
+                raise InvalidArgumentError(
+                    f"the {name} link has a contact {link.distance_m.max():.4g} m away, beyond the "
+                    f"cut-off {cutoff} m"
+                )
+            offset = float(np.hypot(*link.link_in_feature[:, :2].T).max())
+            if offset > cutoff + FINGERTIP_RADIUS_M + _OFFSET_TOLERANCE_M:
+                raise InvalidArgumentError(
+                    f"the {name} link lies {offset:.4g} m from one of its contacts' features; it can be "
+                    f"at most cutoff_m + the fingertip radius = {cutoff + FINGERTIP_RADIUS_M:.4g} m"
+                )
+
     @classmethod
     def from_demo(
         cls,
@@ -78,18 +140,19 @@ class ContactModel:
     ) -> ContactModel:
         """Learn from a demonstration (a shipped name or a ``Demonstration``). ``features``
         defaults to a scan of the demonstration's rebuilt scene; ``lambda_per_m2`` to
-        1 / cutoff_m^2, the scale at which it matters."""
+        1 / cutoff_m^2, the scale at which it matters. ``cutoff_m`` must be in
+        ``CUTOFF_RANGE_M`` (m), ``lambda_per_m2`` finite and >= 0."""
         if isinstance(demo, str):
             demo = load_demo(demo)
         elif not isinstance(demo, Demonstration):
             raise InvalidTypeError(
                 f"demo must be a shipped name or a Demonstration; got {type(demo).__name__}"
             )
-        if not (np.isfinite(cutoff_m) and 0.002 <= cutoff_m <= 0.05):
-            raise InvalidArgumentError(f"cutoff_m must be in [0.002, 0.05] m; got {cutoff_m}")
-        lam = 1.0 / cutoff_m**2 if lambda_per_m2 is None else float(lambda_per_m2)
-        if not (np.isfinite(lam) and lam >= 0):
-            raise InvalidArgumentError(f"lambda_per_m2 must be finite and >= 0; got {lambda_per_m2}")
+        _real("cutoff_m", cutoff_m, *CUTOFF_RANGE_M, unit="m")
+        lam = 1.0 / cutoff_m**2 if lambda_per_m2 is None else lambda_per_m2
+        lam = _real("lambda_per_m2", lam, 0.0, np.inf, unit="1/m^2")
+        if features is not None and not isinstance(features, SurfaceFeatures):
+            raise InvalidTypeError(f"features must be SurfaceFeatures or None; got {type(features).__name__}")
         if features is None:
             scene = demo.scene()
             features = scan(scene)
@@ -111,6 +174,9 @@ class ContactModel:
 
     @classmethod
     def load(cls, path: str | Path) -> ContactModel:
+        """A model written by ``save``; DataFileError naming the file and the problem if it is
+        missing, corrupt, of another kind, or holds values ``ContactModel`` would refuse."""
+        path = data_path(path)
         shapes: dict[str, tuple[int | None, ...]] = {"cutoff_m": (), "lambda_per_m2": (), "demo_name": ()}
         for name in LINKS:
             shapes |= {
@@ -119,20 +185,20 @@ class ContactModel:
                 f"{name}_weights": (None,),
                 f"{name}_distance_m": (None,),
             }
-        a = load_npz(path, MODEL_KIND, MODEL_VERSION, shapes)
+        a = load_npz(path, MODEL_KIND, MODEL_VERSION, shapes, text=("demo_name",))
         try:
             links = tuple(
                 LinkContacts(
-                    a[f"{n}_link_in_feature"].astype(float),
-                    a[f"{n}_curvature"].astype(float),
-                    a[f"{n}_weights"].astype(float),
-                    a[f"{n}_distance_m"].astype(float),
+                    a[f"{n}_link_in_feature"],
+                    a[f"{n}_curvature"],
+                    a[f"{n}_weights"],
+                    a[f"{n}_distance_m"],
                 )
                 for n in LINKS
             )
-        except InvalidArgumentError as err:
-            raise DataFileError(f"{path}: inconsistent contact model: {err}") from err
-        return cls(links, float(a["cutoff_m"]), float(a["lambda_per_m2"]), str(a["demo_name"]))  # type: ignore[arg-type]
+            return cls(links, float(a["cutoff_m"]), float(a["lambda_per_m2"]), str(a["demo_name"]))  # type: ignore[arg-type]
+        except (InvalidArgumentError, InvalidTypeError) as err:
+            raise DataFileError(f"{path}: invalid contact model: {err}") from err
 
 
 def _link_contacts(

@@ -18,13 +18,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mjassist import se2
-from mjassist.datafile import load_npz, save_npz
-from mjassist.errors import DataFileError, InvalidArgumentError, SimulationError
-from mjassist.grasps import FINGERTIP_RADIUS_M, MIN_APERTURE_M, fingertip_centres
+from mjassist.checks import brief as _brief
+from mjassist.checks import real as _real
+from mjassist.datafile import data_path, load_npz, save_npz
+from mjassist.errors import DataFileError, InvalidArgumentError, InvalidTypeError, SimulationError
+from mjassist.grasps import FINGERTIP_RADIUS_M, MAX_APERTURE_M, MIN_APERTURE_M, fingertip_centres
 from mjassist.objects import PALETTE, PropSpec, ShapeKind, box_outline
 from mjassist.physics import check_health
 from mjassist.resources import models_dir
-from mjassist.scene import Scene
+from mjassist.scene import MAX_ABS_X_M, Scene
 
 log = logging.getLogger(__name__)
 
@@ -35,9 +37,32 @@ DEMO_VERSION = 1
 DEMO_DIR = "demos"
 
 DEMO_BOX_HALF_SIZE_M = (0.025, 0.035)  # 5 cm wide, 7 cm tall: a block between the fingers
+BOX_HALF_WIDTH_RANGE_M = (0.008, 0.045)  # blocks the open hand fits around
+BOX_HALF_HEIGHT_RANGE_M = (0.008, 0.06)
+GRASP_HEIGHT_RANGE = (0.2, 0.9)
+MAX_LIFT_M = 1.0
+# A demonstration's poses agree with each other (links = box o links-in-box, their distance the
+# aperture, their midpoint the TCP) up to this: they are computed from one another.
+CONSISTENCY_TOLERANCE_M = 1e-6
 DEMO_GRASP_HEIGHT = 0.6  # the pinch's height as a fraction of the box's height from the floor
 APPROACH_SPEED_M_S = 0.2
 LIFT_M = 0.03
+
+
+def _real_array(name: str, value: object, shape: tuple[int, ...]) -> FloatArray:
+    """``value`` as a finite float64 array of ``shape`` (the same object if it already is one)."""
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError) as err:
+        raise InvalidTypeError(f"{name} must be an array of real numbers; got {_brief(value)}") from err
+    if arr.dtype.kind not in "iuf":
+        raise InvalidTypeError(f"{name} must be an array of real numbers; got dtype {arr.dtype}")
+    if arr.shape != shape:
+        raise InvalidArgumentError(f"{name} must have shape {shape}; got {arr.shape}")
+    arr = arr.astype(np.float64, copy=False)
+    if not np.all(np.isfinite(arr)):
+        raise InvalidArgumentError(f"{name} must be finite; got {_brief(arr.tolist())}")
+    return arr
 
 
 @dataclass(frozen=True)
@@ -56,6 +81,47 @@ class Demonstration:
     link_poses: FloatArray
     link_poses_in_box: FloatArray
     lift_m: float
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str):
+            raise InvalidTypeError(f"name must be a non-empty str; got {_brief(self.name)}")
+        if not self.name:
+            raise InvalidArgumentError("name must be a non-empty str; got ''")
+        for key, shape in (
+            ("box_half_size_m", (2,)),
+            ("box_pose", (3,)),
+            ("tcp_pose", (3,)),
+            ("link_poses", (2, 3)),
+            ("link_poses_in_box", (2, 3)),
+        ):
+            object.__setattr__(self, key, _real_array(key, getattr(self, key), shape))
+        w, h = (float(v) for v in self.box_half_size_m)
+        (w_lo, w_hi), (h_lo, h_hi) = BOX_HALF_WIDTH_RANGE_M, BOX_HALF_HEIGHT_RANGE_M
+        if not (w_lo <= w <= w_hi and h_lo <= h <= h_hi):
+            raise InvalidArgumentError(
+                f"box_half_size_m must be in [{w_lo}, {w_hi}] x [{h_lo}, {h_hi}] m; got {[w, h]}"
+            )
+        if abs(float(self.box_pose[0])) > MAX_ABS_X_M:
+            raise InvalidArgumentError(f"box_pose x must be within +-{MAX_ABS_X_M} m; got {self.box_pose[0]}")
+        _real("aperture_m", self.aperture_m, MIN_APERTURE_M, MAX_APERTURE_M, unit="m")
+        _real("lift_m", self.lift_m, 0.0, MAX_LIFT_M, unit="m")
+        tol = CONSISTENCY_TOLERANCE_M
+        on_box = se2.compose(self.box_pose, self.link_poses_in_box)
+        if np.abs(on_box[:, :2] - self.link_poses[:, :2]).max() > tol:
+            raise InvalidArgumentError(
+                "link_poses must be box_pose o link_poses_in_box; they differ by "
+                f"{np.abs(on_box[:, :2] - self.link_poses[:, :2]).max():.3g} m"
+            )
+        gap = float(np.hypot(*(self.link_poses[1, :2] - self.link_poses[0, :2])))
+        if abs(gap - float(self.aperture_m)) > tol:
+            raise InvalidArgumentError(
+                f"the links are {gap:.6g} m apart but aperture_m is {self.aperture_m}; they must agree"
+            )
+        middle = 0.5 * (self.link_poses[0, :2] + self.link_poses[1, :2])
+        if np.abs(middle - self.tcp_pose[:2]).max() > tol:
+            raise InvalidArgumentError(
+                f"the TCP {self.tcp_pose[:2]} must lie midway between the links {middle}"
+            )
 
     def box_prop(self) -> PropSpec:
         w, h = (float(v) for v in self.box_half_size_m)
@@ -93,6 +159,9 @@ class Demonstration:
 
     @classmethod
     def load(cls, path: str | Path) -> Demonstration:
+        """A demonstration written by ``save``; DataFileError naming the file and the problem if
+        it is missing, corrupt, of another kind, or holds values ``Demonstration`` would refuse."""
+        path = data_path(path)
         shapes = {
             "name": (),
             "box_half_size_m": (2,),
@@ -103,19 +172,20 @@ class Demonstration:
             "link_poses_in_box": (2, 3),
             "lift_m": (),
         }
-        a = load_npz(path, DEMO_KIND, DEMO_VERSION, shapes)
-        if np.any(a["box_half_size_m"] <= 0):
-            raise DataFileError(f"{path}: box half sizes must be positive; got {a['box_half_size_m']}")
-        return cls(
-            name=str(a["name"]),
-            box_half_size_m=a["box_half_size_m"].astype(float),
-            box_pose=a["box_pose"].astype(float),
-            tcp_pose=a["tcp_pose"].astype(float),
-            aperture_m=float(a["aperture_m"]),
-            link_poses=a["link_poses"].astype(float),
-            link_poses_in_box=a["link_poses_in_box"].astype(float),
-            lift_m=float(a["lift_m"]),
-        )
+        a = load_npz(path, DEMO_KIND, DEMO_VERSION, shapes, text=("name",))
+        try:
+            return cls(
+                name=str(a["name"]),
+                box_half_size_m=a["box_half_size_m"],
+                box_pose=a["box_pose"],
+                tcp_pose=a["tcp_pose"],
+                aperture_m=float(a["aperture_m"]),
+                link_poses=a["link_poses"],
+                link_poses_in_box=a["link_poses_in_box"],
+                lift_m=float(a["lift_m"]),
+            )
+        except (InvalidArgumentError, InvalidTypeError) as err:
+            raise DataFileError(f"{path}: invalid demonstration: {err}") from err
 
 
 def available_demos() -> list[str]:
@@ -128,7 +198,7 @@ def load_demo(name: str) -> Demonstration:
     """A shipped demonstration by name (``available_demos()`` lists them), e.g. ``"pinch"``."""
     names = available_demos()
     if name not in names:
-        raise InvalidArgumentError(f"no shipped demonstration {name!r}; available: {names}")
+        raise InvalidArgumentError(f"no shipped demonstration {_brief(name)}; available: {names}")
     return Demonstration.load(models_dir() / DEMO_DIR / f"{name}.npz")
 
 
@@ -152,12 +222,17 @@ def record_pinch(
     until the TCP is at ``grasp_height`` of the box's height, close, then lift ``LIFT_M``.
 
     Raises SimulationError if the box does not rise with both fingertips on it."""
-    w, h = box_half_size_m
-    if not (0.008 <= w <= 0.045 and 0.008 <= h <= 0.06 and 0.2 <= grasp_height <= 0.9):
-        raise InvalidArgumentError(
-            f"box half size must be in [0.008, 0.045] x [0.008, 0.06] m and grasp_height in [0.2, 0.9]; "
-            f"got {box_half_size_m}, {grasp_height}"
+    if not (isinstance(box_half_size_m, tuple | list | np.ndarray) and len(box_half_size_m) == 2):
+        raise InvalidTypeError(
+            f"box_half_size_m must be (half width, half height) m; got {_brief(box_half_size_m)}"
         )
+    w = _real("box half width", box_half_size_m[0], *BOX_HALF_WIDTH_RANGE_M, unit="m")
+    h = _real("box half height", box_half_size_m[1], *BOX_HALF_HEIGHT_RANGE_M, unit="m")
+    grasp_height = _real("grasp_height", grasp_height, *GRASP_HEIGHT_RANGE, unit="of the box height")
+    if not isinstance(name, str):
+        raise InvalidTypeError(f"name must be a non-empty str; got {_brief(name)}")
+    if not name:
+        raise InvalidArgumentError("name must be a non-empty str; got ''")
     prop = PropSpec(ShapeKind.BOX, np.array([w, h]), box_outline(w, h), PALETTE[0].copy())
     scene = Scene.from_props([prop], [(0.0, 0.0)], source=f"demo:{name}")
     model, data, grip = scene.model, scene.new_data(), scene.gripper

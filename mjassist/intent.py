@@ -16,13 +16,16 @@ x_hat^T Q x_hat + u_hat^T R u_hat with x_hat = phi - x_g(phase), u_hat = u - u_g
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import StrEnum
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
-from mjassist.errors import InvalidArgumentError
+from mjassist.checks import brief as _brief
+from mjassist.checks import real as _real
+from mjassist.errors import InvalidArgumentError, InvalidTypeError
 from mjassist.trajectory import TrajectoryBank
 
 FloatArray = NDArray[np.float64]
@@ -30,6 +33,54 @@ IntArray = NDArray[np.int64]
 
 PHASE_WINDOW = 4  # waypoints searched either side of the last phase (the user moves ~1 per step)
 IDLE_SPEED_M_S = 1e-3
+# Bounds on what the estimator and the assistant take in, far beyond any gripper and keypad, that
+# keep squared distances and costs finite: |x|, |z| of a pose (m) and each velocity component (m/s).
+MAX_ABS_POSITION_M = 1e3
+MAX_ABS_SPEED_M_S = 1e3
+MAX_COST_WEIGHT = 1e6  # SelectionCost weights (q_pos, r_vel, theta_weight) are in [0, 1e6]
+_FLOAT64 = np.dtype(np.float64)
+
+
+def _real_array(value: ArrayLike, name: str, shape: tuple[int, ...], want: str) -> FloatArray:
+    if type(value) is np.ndarray and value.dtype is _FLOAT64 and value.shape == shape:
+        return value  # the common case, every control step
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError) as err:  # ragged nesting
+        raise InvalidTypeError(f"{name} must be {want}; got {_brief(value)}") from err
+    if arr.dtype.kind not in "iuf":
+        raise InvalidTypeError(f"{name} must be {want}; got {arr.dtype} {_brief(value)}")
+    if arr.shape != shape:
+        raise InvalidArgumentError(f"{name} must be {want}; got shape {arr.shape}: {_brief(value)}")
+    return arr.astype(np.float64, copy=False)
+
+
+def checked_pose(pose: ArrayLike, name: str = "pose") -> FloatArray:
+    """``pose`` as a (3,) float array (x, z, theta): finite, |x|, |z| <= MAX_ABS_POSITION_M.
+    InvalidTypeError unless it holds real numbers, InvalidArgumentError for a bad shape or value."""
+    arr = _real_array(pose, name, (3,), "3 finite numbers (x, z, theta)")
+    x, z, theta = float(arr[0]), float(arr[1]), float(arr[2])
+    if not (math.isfinite(x) and math.isfinite(z) and math.isfinite(theta)):
+        raise InvalidArgumentError(f"{name} must be 3 finite numbers (x, z, theta); got {_brief(pose)}")
+    if abs(x) > MAX_ABS_POSITION_M or abs(z) > MAX_ABS_POSITION_M:
+        raise InvalidArgumentError(
+            f"{name} must be 3 finite numbers (x, z, theta) with |x|, |z| <= {MAX_ABS_POSITION_M:g} m; "
+            f"got {_brief(pose)}"
+        )
+    return arr
+
+
+def checked_velocity(velocity: ArrayLike, name: str = "user velocity") -> FloatArray:
+    """``velocity`` as a (2,) float array (m/s), finite, each component within MAX_ABS_SPEED_M_S."""
+    arr = _real_array(velocity, name, (2,), "2 finite numbers (m/s)")
+    vx, vz = float(arr[0]), float(arr[1])
+    if not (math.isfinite(vx) and math.isfinite(vz)):
+        raise InvalidArgumentError(f"{name} must be 2 finite numbers (m/s); got {_brief(velocity)}")
+    if abs(vx) > MAX_ABS_SPEED_M_S or abs(vz) > MAX_ABS_SPEED_M_S:
+        raise InvalidArgumentError(
+            f"{name} must be 2 finite numbers (m/s) within +-{MAX_ABS_SPEED_M_S:g}; got {_brief(velocity)}"
+        )
+    return arr
 
 
 class IntentMode(StrEnum):
@@ -48,6 +99,14 @@ class SelectionCost:
     theta_weight: float = 0.0
     discount: bool = False
     decay_per_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("q_pos", "r_vel", "theta_weight"):
+            object.__setattr__(self, name, _real(name, getattr(self, name), 0.0, MAX_COST_WEIGHT))
+        object.__setattr__(self, "decay_per_s", _real("decay_per_s", self.decay_per_s, 0.0, math.inf))
+        if not isinstance(self.discount, bool | np.bool_):
+            raise InvalidTypeError(f"discount must be a bool; got {_brief(self.discount)}")
+        object.__setattr__(self, "discount", bool(self.discount))
 
 
 PAPER_COST = SelectionCost(theta_weight=1.0, discount=True)
@@ -91,16 +150,11 @@ class IntentEstimator:
             self.mode = IntentMode(mode)
         except ValueError:
             raise InvalidArgumentError(
-                f"unknown intent mode {mode!r}; choose one of {[m.value for m in IntentMode]}"
+                f"unknown intent mode {_brief(mode)}; choose one of {[m.value for m in IntentMode]}"
             ) from None
-        for name, v, lo, hi in (
-            ("beta", beta, 0.0, np.inf),
-            ("cap", cap, 0.0, 1.0),
-            ("idle_relax", idle_relax, 0.0, 1.0),
-            ("hysteresis", hysteresis, 0.0, 1.0),
-        ):
-            if not (np.isfinite(v) and lo <= v <= hi):
-                raise InvalidArgumentError(f"{name} must be in [{lo}, {hi}]; got {v}")
+        if not isinstance(bank, TrajectoryBank):
+            raise InvalidTypeError(f"bank must be a TrajectoryBank; got {type(bank).__name__}")
+        check_options(cost=cost, beta=beta, cap=cap, idle_relax=idle_relax, hysteresis=hysteresis)
         self.bank = bank
         self.cost = (
             cost if cost is not None else (PAPER_COST if self.mode is IntentMode.PAPER else CORRECTED_COST)
@@ -131,18 +185,23 @@ class IntentEstimator:
         self.belief = np.full(m, 1.0 / m) if m else np.zeros(0)
         self.selected = -1
 
-    def reset(self, pose: FloatArray) -> None:
-        """Full search of every waypoint for the phases; uniform belief; nothing selected."""
+    def reset(self, pose: ArrayLike) -> None:
+        """Full search of every waypoint for the phases; uniform belief; nothing selected.
+        ``pose`` (3,) as ``checked_pose`` takes it."""
+        pose = checked_pose(pose)
         m = len(self.bank)
         self.selected = -1
         self.belief = np.full(m, 1.0 / m) if m else np.zeros(0)
         if m:
-            d2 = np.sum((self._xz - np.asarray(pose, float)[:2]) ** 2, axis=-1)
+            d2 = np.sum((self._xz - pose[:2]) ** 2, axis=-1)
             d2[~self.bank.valid] = np.inf
             self.phase = np.argmin(d2, axis=1)
 
-    def update(self, pose: FloatArray, user_velocity: FloatArray) -> IntentEstimate:
-        """Advance one control step from gripper ``pose`` (3,) and the user's (2,) m/s."""
+    def update(self, pose: ArrayLike, user_velocity: ArrayLike) -> IntentEstimate:
+        """Advance one control step from gripper ``pose`` (3,) and the user's (2,) m/s (as
+        ``checked_pose`` and ``checked_velocity`` take them)."""
+        pose = checked_pose(pose)
+        user_velocity = checked_velocity(user_velocity)
         bank = self.bank
         if len(bank) == 0:
             empty = np.zeros(0)
@@ -181,6 +240,8 @@ class IntentEstimator:
 
     def select(self, k: int) -> None:
         """Override the selection (the assistant does when the hand rests on candidate k's grasp)."""
+        if isinstance(k, bool | np.bool_) or not isinstance(k, int | np.integer):
+            raise InvalidTypeError(f"candidate must be an int index; got {_brief(k)}")
         if not 0 <= k < len(self.bank):
             raise InvalidArgumentError(f"candidate {k} is not in the bank of {len(self.bank)}")
         self.selected = int(k)
@@ -200,6 +261,27 @@ class IntentEstimator:
         s = self.selected
         if s < 0 or (top != s and self.belief[top] > self.belief[s] + self.hysteresis):
             self.selected = top
+
+
+def check_options(
+    *,
+    cost: SelectionCost | None = None,
+    beta: float = 400.0,
+    cap: float = 0.99,
+    idle_relax: float = 0.02,
+    hysteresis: float = 0.2,
+) -> None:
+    """Check ``IntentEstimator``'s options (the assistant checks them in every mode): ``cost`` a
+    SelectionCost or None, ``beta`` finite >= 0, ``cap``, ``idle_relax``, ``hysteresis`` in [0, 1]."""
+    if cost is not None and not isinstance(cost, SelectionCost):
+        raise InvalidTypeError(f"cost must be a SelectionCost or None; got {type(cost).__name__}")
+    for name, v, lo, hi in (
+        ("beta", beta, 0.0, math.inf),
+        ("cap", cap, 0.0, 1.0),
+        ("idle_relax", idle_relax, 0.0, 1.0),
+        ("hysteresis", hysteresis, 0.0, 1.0),
+    ):
+        _real(name, v, lo, hi)
 
 
 def _cap(b: FloatArray, cap: float) -> FloatArray:

@@ -10,10 +10,16 @@ Evaluation is vectorised and chunked so at most ``MAX_PAIRS`` (query, kernel) pa
 The cut-off path keeps only kernels within ``cutoff_sigmas * sigma_p_m`` of a query (scipy k-d
 trees); it drops at most a fraction ``exp(-cutoff_sigmas^2 / 2)`` of each kernel's position mass
 (3.4e-4 at 4 sigma) and gives -inf where no kernel is within the cut-off.
+
+Inputs are validated where they enter: arrays of real numbers (no strings, bools or complex),
+finite, positions within ``MAX_ABS_POSITION_M`` and curvatures within ``MAX_ABS_CURVATURE_PER_M``
+(beyond them squared distances overflow), bandwidths in ranges that keep 1 / sigma^2 finite, and
+at most ``MAX_SAMPLES`` samples per call.
 """
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import KW_ONLY, dataclass
 from functools import cached_property
 from typing import Literal, NamedTuple
@@ -23,6 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 from scipy.special import i0e
 
+from mjassist.checks import brief as _brief
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
 from mjassist.se2 import wrap_angle
 
@@ -38,8 +45,14 @@ DEFAULT_CUTOFF_SIGMAS = 4.0
 MAX_PAIRS = 4_000_000  # (query, kernel) pairs per chunk: ~32 MB per float64 work array.
 AUTO_CUTOFF_PAIRS = 250_000  # "auto" may use the cut-off path from this many n * m pairs on ...
 AUTO_CUTOFF_AREAS = 32.0  # ... if the kernels spread over more than this many cut-off discs.
+MIN_SIGMA_M = 1e-6  # narrowest sigma_p_m (m) and sigma_r (1/m): 1 / sigma^2 stays far from overflow
+MAX_SIGMA_R = 1e9  # widest sigma_r, 1/m
+MAX_ABS_POSITION_M = 1e3  # kernel centres and queries lie within +-1 km in x and z
+MAX_ABS_CURVATURE_PER_M = 1e6  # curvature values lie within +-1e6 1/m (a 1 um radius)
+MAX_SAMPLES = 1_000_000  # per ``sample`` call: 32 MB of poses and curvature
 
 Method = Literal["auto", "dense", "cutoff"]
+_BANDWIDTHS = frozenset({"sigma_p_m", "sigma_theta_rad", "sigma_r", "cutoff_sigmas"})
 
 
 class PoseSamples(NamedTuple):
@@ -50,22 +63,45 @@ class PoseSamples(NamedTuple):
     curvature: FloatArray | None
 
 
-def _positive(name: str, value: float, lo: float, hi: float, unit: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
+def _positive(name: str, value: object, lo: float, hi: float, unit: str) -> float:
+    """``value`` as a float in (lo, hi]; bools and non-numbers are InvalidTypeError."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
         raise InvalidTypeError(f"{name} must be a real number; got {type(value).__name__}")
-    if not (np.isfinite(value) and lo < value <= hi):
-        raise InvalidArgumentError(f"{name} must be in ({lo}, {hi}] {unit}; got {value}")
-    return float(value)
-
-
-def _finite(arr: ArrayLike, name: str, shape: tuple[int, ...], want: str) -> FloatArray:
-    """A read-only float64 copy of ``arr`` with ``shape`` (described as ``want``), all finite."""
     try:
-        out = np.array(arr, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InvalidTypeError(f"{name} must be a float array of shape {want}; got {arr!r:.80}") from exc
-    if out.shape != shape:
-        raise InvalidArgumentError(f"{name} must have shape {want}; got {out.shape}")
+        v = float(value)
+    except OverflowError:  # an int beyond float range
+        v = np.inf
+    if not (np.isfinite(v) and lo < v <= hi):
+        raise InvalidArgumentError(f"{name} must be in ({lo}, {hi}] {unit}; got {_brief(value)}")
+    return v
+
+
+def _bandwidth(name: str, value: object, hi: float, unit: str) -> float:
+    """A bandwidth in [MIN_SIGMA_M, hi]: narrower ones make 1 / sigma^2 overflow."""
+    v = _positive(name, value, 0.0, hi, unit)
+    if v < MIN_SIGMA_M:
+        raise InvalidArgumentError(
+            f"{name} must be at least {MIN_SIGMA_M} {unit} (narrower kernels overflow); got {_brief(value)}"
+        )
+    return v
+
+
+def _finite(arr: ArrayLike, name: str, shape: tuple[int | None, ...], want: str) -> FloatArray:
+    """A read-only float64 copy of ``arr`` with ``shape`` (None: any length; described as
+    ``want``), all finite. Strings, bools, complex and objects are InvalidTypeError."""
+    try:
+        given = np.asarray(arr)
+    except (TypeError, ValueError) as exc:  # ragged nesting
+        raise InvalidTypeError(f"{name} must be a float array of shape {want}; got {_brief(arr)}") from exc
+    if given.dtype.kind not in "iuf":
+        raise InvalidTypeError(
+            f"{name} must be a float array of shape {want}; got {given.dtype} {_brief(arr)}"
+        )
+    fits = given.ndim == len(shape) and all(s in (None, g) for s, g in zip(shape, given.shape, strict=True))
+    if not fits:
+        raise InvalidArgumentError(f"{name} must have shape {want}; got {given.shape}")
+    with np.errstate(over="ignore"):  # long doubles beyond float64 become inf, refused below
+        out = np.array(given, dtype=np.float64)
     if not np.all(np.isfinite(out)):
         bad = np.count_nonzero(~np.isfinite(out))
         raise InvalidArgumentError(f"{name} must be finite; got {bad} NaN/inf of {out.size}")
@@ -73,13 +109,36 @@ def _finite(arr: ArrayLike, name: str, shape: tuple[int, ...], want: str) -> Flo
     return out
 
 
+def _poses(arr: ArrayLike, name: str, want: str) -> FloatArray:
+    """(n, 3) finite poses with positions within MAX_ABS_POSITION_M."""
+    out = _finite(arr, name, (None, 3), want)
+    if out.size and np.abs(out[:, :2]).max() > MAX_ABS_POSITION_M:
+        raise InvalidArgumentError(
+            f"{name} positions must be within +-{MAX_ABS_POSITION_M:g} m; got {np.abs(out[:, :2]).max():.3g}"
+        )
+    return out
+
+
+def _curvature(arr: ArrayLike, name: str, n: int | None, want: str) -> FloatArray:
+    """(n,) finite curvature values within MAX_ABS_CURVATURE_PER_M."""
+    out = _finite(arr, name, (n,), want)
+    if out.size and np.abs(out).max() > MAX_ABS_CURVATURE_PER_M:
+        raise InvalidArgumentError(
+            f"{name} must be within +-{MAX_ABS_CURVATURE_PER_M:g} 1/m; got {np.abs(out).max():.3g}"
+        )
+    return out
+
+
 def _weights(weights: ArrayLike, n: int) -> FloatArray:
     w = _finite(weights, "weights", (n,), f"({n},) to match the kernels")
     if np.any(w < 0.0):
         raise InvalidArgumentError(f"weights must be >= 0; got min {w.min():.3g}")
-    total = w.sum()
+    with np.errstate(over="ignore"):  # an infinite sum is refused below
+        total = w.sum()
     if not 0.0 < total < np.inf:
-        raise InvalidArgumentError(f"weights must have a positive sum (at least one kernel); got {total}")
+        raise InvalidArgumentError(
+            f"weights must have a positive sum (at least one kernel), and a finite one; got {total}"
+        )
     out = w / total
     out.setflags(write=False)
     return out
@@ -92,7 +151,7 @@ def curvature_bandwidth(
     n_eff^(-1/5)`` with Kish's effective sample size ``n_eff = 1 / sum(w^2)`` (w normalised), the
     weighted sd and the weighted inter-quartile range; the IQR term is skipped when it is zero
     (most features on flat faces), and the result is at least ``floor`` (1/m)."""
-    r = _finite(curvature, "curvature", (np.size(curvature),), "(n,)")
+    r = _curvature(curvature, "curvature", None, "(n,)")
     w = _weights(np.ones(len(r)) if weights is None else weights, len(r))
     floor = _positive("floor", floor, 0.0, np.inf, "1/m")
     mean = float(w @ r)
@@ -122,24 +181,27 @@ class PoseKDE:
     cutoff_sigmas: float = DEFAULT_CUTOFF_SIGMAS
 
     def __post_init__(self) -> None:
-        n = len(np.atleast_2d(np.asarray(self.centres)))
-        centres = _finite(self.centres, "centres", (n, 3), "(n, 3) = (x, z, theta)").copy()
+        centres = _poses(self.centres, "centres", "(n, 3) = (x, z, theta)").copy()
+        n = len(centres)
         centres[:, 2] = wrap_angle(centres[:, 2])
         centres.setflags(write=False)
         object.__setattr__(self, "centres", centres)
         object.__setattr__(self, "weights", _weights(self.weights, n))
-        _positive("sigma_p_m", self.sigma_p_m, 0.0, 1.0, "m")
-        _positive("sigma_theta_rad", self.sigma_theta_rad, 1e-4, np.pi, "rad")
-        _positive("cutoff_sigmas", self.cutoff_sigmas, 0.0, 50.0, "sigma_p")
+        object.__setattr__(self, "sigma_p_m", _bandwidth("sigma_p_m", self.sigma_p_m, 1.0, "m"))
+        theta = _positive("sigma_theta_rad", self.sigma_theta_rad, 1e-4, np.pi, "rad")
+        object.__setattr__(self, "sigma_theta_rad", theta)
+        object.__setattr__(
+            self, "cutoff_sigmas", _positive("cutoff_sigmas", self.cutoff_sigmas, 0.0, 50.0, "sigma_p")
+        )
         if self.curvature is None:
             if self.sigma_r is not None:
                 raise InvalidArgumentError(f"sigma_r={self.sigma_r} given but curvature is None")
             return
-        r = _finite(self.curvature, "curvature", (n,), f"({n},) to match the centres")
+        r = _curvature(self.curvature, "curvature", n, f"({n},) to match the centres")
         object.__setattr__(self, "curvature", r)
         if self.sigma_r is None:
             raise InvalidArgumentError("sigma_r (1/m) is required with curvature; from_data estimates it")
-        _positive("sigma_r", self.sigma_r, 0.0, np.inf, "1/m")
+        object.__setattr__(self, "sigma_r", _bandwidth("sigma_r", self.sigma_r, MAX_SIGMA_R, "1/m"))
 
     @classmethod
     def from_data(
@@ -152,11 +214,14 @@ class PoseKDE:
         **bandwidths: float,
     ) -> PoseKDE:
         """A KDE whose ``sigma_r`` (when curvature is given) comes from ``curvature_bandwidth`` on
-        the kernels' own weighted curvature values; other bandwidths pass through as keywords."""
+        the kernels' own weighted curvature values; other bandwidths pass through as keywords
+        (``sigma_p_m``, ``sigma_theta_rad``, ``sigma_r``, ``cutoff_sigmas``)."""
+        unknown = sorted(set(bandwidths) - _BANDWIDTHS)
+        if unknown:
+            raise InvalidTypeError(f"unknown PoseKDE option(s) {unknown}; choose from {sorted(_BANDWIDTHS)}")
         if curvature is not None and bandwidths.get("sigma_r") is None:
             bandwidths["sigma_r"] = curvature_bandwidth(curvature, weights, floor=sigma_r_floor)
-        r = None if curvature is None else np.asarray(curvature)
-        return cls(np.asarray(centres), np.asarray(weights), r, **bandwidths)
+        return cls(centres, weights, curvature, **bandwidths)  # type: ignore[arg-type]  # checked there
 
     def __len__(self) -> int:
         return len(self.centres)
@@ -240,14 +305,14 @@ class PoseKDE:
         are at least ``AUTO_CUTOFF_PAIRS`` kernel-query pairs and the kernels spread over an area
         (bounding box) of more than ``AUTO_CUTOFF_AREAS`` cut-off discs (so it can give -inf far from
         every kernel), else "dense"."""
-        m = len(np.atleast_2d(np.asarray(poses)))
-        q = _finite(poses, "poses", (m, 3), "(m, 3) = (x, z, theta)")
+        q = _poses(poses, "poses", "(m, 3) = (x, z, theta)")
+        m = len(q)
         if (curvature is None) != (self.curvature is None):
             has = "has" if self.curvature is not None else "has no"
             raise InvalidArgumentError(f"this KDE {has} curvature: pass curvature (m,) iff it does")
-        r = None if curvature is None else _finite(curvature, "curvature", (m,), f"({m},) to match the poses")
-        if method not in ("auto", "dense", "cutoff"):
-            raise InvalidArgumentError(f"method must be 'auto', 'dense' or 'cutoff'; got {method!r}")
+        r = None if curvature is None else _curvature(curvature, "curvature", m, f"({m},) to match the poses")
+        if not isinstance(method, str) or method not in ("auto", "dense", "cutoff"):
+            raise InvalidArgumentError(f"method must be 'auto', 'dense' or 'cutoff'; got {_brief(method)}")
         n = len(self._active)
         if method == "auto":
             radius = self.cutoff_sigmas * self.sigma_p_m
@@ -267,14 +332,17 @@ class PoseKDE:
         return np.exp(self.log_density(poses, curvature, method=method))
 
     def sample(self, rng: np.random.Generator, n: int) -> PoseSamples:
-        """n samples: kernels by weight (``rng.choice``), then positions and curvature from
-        ``rng.normal`` and angles from ``rng.vonmises`` (wrapped to (-pi, pi]). Same seed, same samples."""
+        """n samples (0 <= n <= ``MAX_SAMPLES``): kernels by weight (``rng.choice``), then positions
+        and curvature from ``rng.normal`` and angles from ``rng.vonmises`` (wrapped to (-pi, pi]).
+        Same seed, same samples."""
         if not isinstance(rng, np.random.Generator):
             raise InvalidTypeError(f"rng must be a numpy.random.Generator; got {type(rng).__name__}")
         if isinstance(n, bool) or not isinstance(n, int | np.integer):
             raise InvalidTypeError(f"n must be an int; got {type(n).__name__}")
         if n < 0:
-            raise InvalidArgumentError(f"n must be >= 0; got {n}")
+            raise InvalidArgumentError(f"n must be >= 0; got {_brief(n)}")
+        if n > MAX_SAMPLES:
+            raise InvalidArgumentError(f"n must be at most MAX_SAMPLES = {MAX_SAMPLES}; got {_brief(n)}")
         k = rng.choice(len(self), size=n, p=self.weights)
         xz = rng.normal(self.centres[k, :2], self.sigma_p_m)
         theta = wrap_angle(rng.vonmises(self.centres[k, 2], self.kappa))

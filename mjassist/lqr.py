@@ -18,15 +18,69 @@ for the paper's numbers K rises from 1 at the goal to the golden ratio 1.618 far
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 
-from mjassist.errors import InvalidArgumentError, NumericalError
+from mjassist.checks import brief as _brief
+from mjassist.errors import InvalidArgumentError, InvalidTypeError, NumericalError
 
 FloatArray = NDArray[np.float64]
+
+MAX_GAIN_STEPS = 100_000  # gain table length: 4000 s at 25 Hz (reaches are a few hundred steps)
+
+
+def _real(name: str, value: object) -> float:
+    """``value`` as a float; InvalidTypeError for non-numbers and bools (range checked by callers)."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        raise InvalidTypeError(
+            f"{name} must be a real number; got {_brief(value)} of type {type(value).__name__}"
+        )
+    try:
+        return float(value)
+    except OverflowError:  # an int beyond float range
+        return np.inf
+
+
+def _times(name: str, tau_s: ArrayLike) -> FloatArray:
+    """Times to go as a float64 array of real numbers, none NaN or negative."""
+    try:
+        given = np.asarray(tau_s)
+    except (TypeError, ValueError) as err:
+        raise InvalidTypeError(
+            f"{name} must be an array of real times to go (s); got {_brief(tau_s)}"
+        ) from err
+    if given.dtype.kind not in "iuf":
+        raise InvalidTypeError(f"{name} must be real times to go (s); got dtype {given.dtype}")
+    taus = given.astype(np.float64, copy=False)
+    if np.any(np.isnan(taus)) or np.any(taus < 0.0):
+        raise InvalidArgumentError(f"{name} must be times to go >= 0 s (not NaN); got {_brief(tau_s)}")
+    return taus
+
+
+def _check_schedule(schedule: object) -> None:
+    if not isinstance(schedule, CostSchedule):
+        raise InvalidTypeError(f"schedule must be a CostSchedule; got {type(schedule).__name__}")
+
+
+def _check_dt(dt_s: object) -> float:
+    dt = _real("dt_s", dt_s)
+    if not (np.isfinite(dt) and 0.0 < dt <= 1.0):
+        raise InvalidArgumentError(f"dt_s must be in (0, 1] s; got {_brief(dt_s)}")
+    return dt
+
+
+def _check_steps(n_steps: object, lo: int) -> int:
+    if isinstance(n_steps, bool | np.bool_) or not isinstance(n_steps, int | np.integer):
+        raise InvalidTypeError(
+            f"n_steps must be an int; got {_brief(n_steps)} of type {type(n_steps).__name__}"
+        )
+    if not lo <= n_steps <= MAX_GAIN_STEPS:
+        raise InvalidArgumentError(f"n_steps must be in [{lo}, {MAX_GAIN_STEPS}]; got {_brief(n_steps)}")
+    return int(n_steps)
 
 
 @dataclass(frozen=True)
@@ -42,15 +96,23 @@ class CostSchedule:
 
     def __post_init__(self) -> None:
         for name in ("q_pos", "r_vel"):
-            v = getattr(self, name)
+            v = _real(name, getattr(self, name))
             if not (np.isfinite(v) and v > 0.0):
-                raise InvalidArgumentError(f"{name} must be finite and > 0; got {v}")
+                raise InvalidArgumentError(
+                    f"{name} must be finite and > 0; got {_brief(getattr(self, name))}"
+                )
         for name in ("q_theta", "decay_per_s"):
-            v = getattr(self, name)
+            v = _real(name, getattr(self, name))
             if not (np.isfinite(v) and v >= 0.0):
-                raise InvalidArgumentError(f"{name} must be finite and >= 0; got {v}")
-        if self.terminal_pos is not None and not (np.isfinite(self.terminal_pos) and self.terminal_pos >= 0):
-            raise InvalidArgumentError(f"terminal_pos must be finite and >= 0; got {self.terminal_pos}")
+                raise InvalidArgumentError(
+                    f"{name} must be finite and >= 0; got {_brief(getattr(self, name))}"
+                )
+        if self.terminal_pos is not None:
+            v = _real("terminal_pos", self.terminal_pos)
+            if not (np.isfinite(v) and v >= 0):
+                raise InvalidArgumentError(
+                    f"terminal_pos must be finite and >= 0 (or None); got {_brief(self.terminal_pos)}"
+                )
 
     @property
     def p_final(self) -> float:
@@ -72,20 +134,37 @@ PAPER_SCHEDULE = CostSchedule()
 
 
 def closed_form_gain(schedule: CostSchedule, tau_s: ArrayLike) -> FloatArray:
-    """K(tau) (...,) of the continuous Riccati equation for the exponential schedule, exactly."""
+    """K(tau) (...,) of the continuous Riccati equation for the exponential schedule, exactly, at
+    times to go ``tau_s`` >= 0 (inf gives the limit). NumericalError if the schedule's numbers
+    overflow."""
+    _check_schedule(schedule)
+    taus = _times("tau_s", tau_s)
     q, r, lam, y0 = schedule.q_pos, schedule.r_vel, schedule.decay_per_s, schedule.p_final
     disc = np.sqrt(lam * lam * r * r + 4.0 * q * r)
     a, b = (lam * r + disc) / 2.0, (lam * r - disc) / 2.0  # roots of y^2 - lam r y - q r = 0
-    w = (y0 - a) / (y0 - b) * np.exp(-(a - b) / r * np.asarray(tau_s, float))
-    return (a - b * w) / (1.0 - w) / r
+    with np.errstate(over="ignore", invalid="ignore"):
+        w = (y0 - a) / (y0 - b) * np.exp(-(a - b) / r * taus)
+        k = (a - b * w) / (1.0 - w) / r
+    if not np.all(np.isfinite(k)):
+        raise NumericalError(f"the closed-form gain is not finite for schedule {schedule}")
+    return k
 
 
 def riccati_continuous(schedule: CostSchedule, tau_s: ArrayLike) -> FloatArray:
     """K(tau) (n,) at the given times to go (s, increasing from 0), from scipy's ODE solver on
     dp/dtau = q(tau) - p^2 / r(tau): an independent check of the closed form."""
-    taus = np.asarray(tau_s, float)
-    if taus.ndim != 1 or taus[0] != 0.0 or np.any(np.diff(taus) <= 0):
-        raise InvalidArgumentError("tau_s must be increasing times to go starting at 0")
+    _check_schedule(schedule)
+    taus = _times("tau_s", tau_s)
+    if (
+        taus.ndim != 1
+        or len(taus) == 0
+        or taus[0] != 0.0
+        or np.any(np.diff(taus) <= 0)
+        or not np.isfinite(taus[-1])
+    ):
+        raise InvalidArgumentError(
+            f"tau_s must be finite, increasing times to go starting at 0; got {_brief(tau_s)}"
+        )
 
     def rhs(tau: float, p: FloatArray) -> FloatArray:
         return schedule.Q(tau)[:1] - p**2 / schedule.R(tau)[:1]
@@ -99,11 +178,11 @@ def riccati_continuous(schedule: CostSchedule, tau_s: ArrayLike) -> FloatArray:
 def riccati_discrete(schedule: CostSchedule, dt_s: float, n_steps: int) -> FloatArray:
     """Gains K_k (n_steps,) for k = 0 .. n_steps - 1 steps to go of the sampled system
     x+ = x + B dt u with stage costs Q dt and R dt and terminal cost Q(0): the control applied k
-    steps before the end sees cost to go P_(k-1). K_0 (at the goal) repeats K_1."""
-    if not (np.isfinite(dt_s) and 0.0 < dt_s <= 1.0):
-        raise InvalidArgumentError(f"dt_s must be in (0, 1] s; got {dt_s}")
-    if n_steps < 1:
-        raise InvalidArgumentError(f"n_steps must be >= 1; got {n_steps}")
+    steps before the end sees cost to go P_(k-1). K_0 (at the goal) repeats K_1.
+    ``dt_s`` in (0, 1] s, ``n_steps`` in [1, ``MAX_GAIN_STEPS``]."""
+    _check_schedule(schedule)
+    _check_dt(dt_s)
+    _check_steps(n_steps, 1)
     taus = np.arange(n_steps) * dt_s
     q, r = schedule.Q(taus)[:, 0], schedule.R(taus)[:, 0]
     k = np.empty(n_steps)
@@ -127,6 +206,23 @@ class GainTable:
     dt_s: float
     schedule: CostSchedule
 
+    def __post_init__(self) -> None:
+        try:
+            k = np.asarray(self.k_pos)
+        except (TypeError, ValueError) as err:
+            raise InvalidTypeError(
+                f"k_pos must be an array of gains (1/s); got {_brief(self.k_pos)}"
+            ) from err
+        if k.dtype.kind not in "iuf":
+            raise InvalidTypeError(f"k_pos must be an array of real gains (1/s); got dtype {k.dtype}")
+        if k.ndim != 1 or len(k) == 0:
+            raise InvalidArgumentError(f"k_pos must have shape (N,) with N >= 1; got {k.shape}")
+        if not (np.all(np.isfinite(k)) and np.all(k >= 0.0)):
+            raise InvalidArgumentError("k_pos must be finite gains >= 0 (1/s)")
+        object.__setattr__(self, "k_pos", k.astype(np.float64, copy=False))
+        _check_dt(self.dt_s)
+        _check_schedule(self.schedule)
+
     @property
     def K(self) -> FloatArray:
         out = np.zeros((len(self.k_pos), 2, 3))
@@ -142,8 +238,10 @@ class GainTable:
 
 
 def solve_gains(schedule: CostSchedule, dt_s: float, n_steps: int) -> GainTable:
-    """The bank's gain table. Raises NumericalError on non-finite or destabilising gains."""
-    k = riccati_discrete(schedule, dt_s, max(2, int(n_steps)))
+    """The bank's gain table for ``n_steps`` in [0, ``MAX_GAIN_STEPS``] (at least 2 are solved).
+    Raises NumericalError on non-finite or destabilising gains."""
+    _check_schedule(schedule)
+    k = riccati_discrete(schedule, dt_s, max(2, _check_steps(n_steps, 0)))
     # The sampled Riccati recursion keeps 0 <= K dt < 1 whenever its numbers are finite, so these
     # guard against overflow and underflow in extreme schedules (a zero terminal weight with
     # R(tau) underflowing to 0 gives 0/0).

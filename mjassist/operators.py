@@ -17,12 +17,15 @@ probability 0.8), and ``GoalSwitchingOperator`` (changes target midway).
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
+from mjassist.checks import brief as _brief
+from mjassist.checks import real as _real
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
 from mjassist.grasps import approach_axis
 
@@ -44,6 +47,58 @@ DIRECTIONS = {  # keypad digit -> unit direction in world (x, z)
 RING = (8, 9, 6, 3, 2, 1, 4, 7)  # the keys around 5, clockwise: a slip lands on a ring neighbour
 APPROACH_OFFSET_M = 0.05  # a person comes down onto the object from above its grasp
 TAP_MIN_S = 0.04  # the shortest key tap (one control step)
+KEYS = (*sorted(DIRECTIONS), STOP)  # the keys a KeyInput may hold
+MAX_ABS_POSITION_M = 1e3  # targets and observed poses lie within +-1 km in x and z
+
+
+def _flag(name: str, value: object) -> bool:
+    if not isinstance(value, bool | np.bool_):
+        raise InvalidTypeError(f"{name} must be a bool; got {_brief(value)} of type {type(value).__name__}")
+    return bool(value)
+
+
+def _array(name: str, value: object, shape: tuple[int, ...], want: str) -> FloatArray:
+    """``value`` as a finite float64 array of ``shape`` with positions within MAX_ABS_POSITION_M."""
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError) as err:  # ragged nesting
+        raise InvalidTypeError(f"{name} must be {want}; got {_brief(value)}") from err
+    if arr.dtype.kind not in "iuf":
+        raise InvalidTypeError(f"{name} must be {want}; got {arr.dtype} {_brief(value)}")
+    if arr.shape != shape:
+        raise InvalidArgumentError(f"{name} must be {want}; got shape {arr.shape}")
+    arr = arr.astype(np.float64, copy=False)
+    if not np.all(np.isfinite(arr)) or np.abs(arr[:2]).max() > MAX_ABS_POSITION_M:
+        raise InvalidArgumentError(
+            f"{name} must be {want}, |x|, |z| <= {MAX_ABS_POSITION_M:g} m; got {_brief(value)}"
+        )
+    return arr
+
+
+def _pose(name: str, value: object) -> FloatArray:
+    return _array(name, value, (3,), "3 finite numbers (x, z, theta)")
+
+
+def _rng(rng: object) -> np.random.Generator:
+    """A Generator as given, or one seeded from ``rng`` (an int >= 0, a sequence of them, a
+    SeedSequence or a BitGenerator: what ``numpy.random.default_rng`` takes, but not None)."""
+    if isinstance(rng, np.random.Generator):
+        return rng
+    want = "rng must be a numpy Generator or a seed (an int >= 0, a sequence of them or a SeedSequence)"
+    if rng is None or isinstance(rng, bool | np.bool_ | float | str | bytes):
+        raise InvalidTypeError(f"{want}; got {_brief(rng)}")
+    try:
+        return np.random.default_rng(rng)  # type: ignore[arg-type]  # checked by numpy: errors below
+    except TypeError as err:
+        raise InvalidTypeError(f"{want}; got {_brief(rng)}") from err
+    except ValueError as err:
+        raise InvalidArgumentError(f"{want}; got {_brief(rng)}") from err
+
+
+def _observation(obs: object) -> Observation:
+    if not isinstance(obs, Observation):
+        raise InvalidTypeError(f"act takes an Observation; got {type(obs).__name__}")
+    return obs
 
 
 @dataclass(frozen=True)
@@ -55,6 +110,23 @@ class KeyInput:
     turn: int = 0
     close: bool = False
     open: bool = False
+
+    def __post_init__(self) -> None:
+        key, turn = self.key, self.turn
+        if isinstance(key, bool | np.bool_) or not isinstance(key, int | np.integer) or key not in KEYS:
+            raise InvalidArgumentError(
+                f"key must be a keypad digit in {list(KEYS)} (5 = none); got {_brief(key)}"
+            )
+        if (
+            isinstance(turn, bool | np.bool_)
+            or not isinstance(turn, int | np.integer)
+            or turn not in (-1, 0, 1)
+        ):
+            raise InvalidArgumentError(f"turn must be -1, 0 or +1; got {_brief(turn)}")
+        object.__setattr__(self, "key", int(self.key))
+        object.__setattr__(self, "turn", int(self.turn))
+        object.__setattr__(self, "close", _flag("close", self.close))
+        object.__setattr__(self, "open", _flag("open", self.open))
 
     @property
     def velocity(self) -> FloatArray:
@@ -71,9 +143,15 @@ class Observation:
     tcp_pose: FloatArray
     aperture_m: float
 
+    def __post_init__(self) -> None:
+        _real("time_s", self.time_s, -math.inf, math.inf)
+        object.__setattr__(self, "tcp_pose", _pose("tcp_pose", self.tcp_pose))
+        _real("aperture_m", self.aperture_m, -math.inf, math.inf)
+
 
 def best_key(delta: FloatArray) -> int:
-    """The direction key best aligned with ``delta`` (2,), 5 for a zero vector."""
+    """The direction key best aligned with ``delta`` (2,) finite, 5 for a zero vector."""
+    delta = _array("delta", delta, (2,), "2 finite numbers (x, z)")
     n = float(np.hypot(*delta))
     if n == 0.0:
         return STOP
@@ -114,10 +192,17 @@ class ScriptedOperator(Operator):
     _target: FloatArray = field(default_factory=lambda: np.zeros(3), init=False)
     velocity: FloatArray | None = field(default=None, init=False)
 
-    def reset(self, target: FloatArray) -> None:
-        self._target, self._above = np.asarray(target, float), False
+    def __post_init__(self) -> None:
+        self.continuous = _flag("continuous", self.continuous)
+        self.stop_m = _real("stop_m", self.stop_m, 0.0, 1.0, lo_open=True, unit="m")
+        if not isinstance(self.name, str):
+            raise InvalidTypeError(f"name must be a str; got {_brief(self.name)}")
+
+    def reset(self, target: ArrayLike) -> None:
+        self._target, self._above = _pose("target", target), False
 
     def act(self, obs: Observation) -> KeyInput:
+        obs = _observation(obs)
         aim = aim_point(obs.tcp_pose, self._target, self._above)
         delta = aim - obs.tcp_pose[:2]
         dist = float(np.hypot(*delta))
@@ -131,6 +216,18 @@ class ScriptedOperator(Operator):
         key = best_key(delta)
         self.velocity = delta / dist * KEYPAD_SPEED_M_S if self.continuous else None
         return KeyInput(key)
+
+
+# (field, lo, hi, lo_open, unit): what a ParticipantParams accepts, far wider than ``draw`` gives.
+PARTICIPANT_RANGES = (
+    ("reaction_s", 0.0, 10.0, False, "s"),
+    ("dwell_s", 0.0, 10.0, True, "s"),
+    ("noise_base_m", 0.0, 1.0, False, "m"),
+    ("noise_frac", 0.0, 1.0, False, ""),
+    ("slip_p", 0.0, 1.0, False, ""),
+    ("stop_m", 0.0, 1.0, True, "m"),
+    ("turn_tol_rad", 0.0, math.pi, True, "rad"),
+)
 
 
 @dataclass(frozen=True)
@@ -156,8 +253,14 @@ class ParticipantParams:
     stop_m: float
     turn_tol_rad: float
 
+    def __post_init__(self) -> None:
+        for name, lo, hi, lo_open, unit in PARTICIPANT_RANGES:
+            _real(name, getattr(self, name), lo, hi, lo_open=lo_open, unit=unit)
+
     @classmethod
     def draw(cls, rng: np.random.Generator) -> ParticipantParams:
+        if not isinstance(rng, np.random.Generator):
+            raise InvalidTypeError(f"rng must be a numpy Generator; got {type(rng).__name__}")
         return cls(
             reaction_s=float(np.clip(0.25 * np.exp(rng.normal(0.0, 0.3)), 0.12, 0.6)),
             dwell_s=float(max(0.08, rng.normal(0.18, 0.04))),
@@ -179,13 +282,13 @@ class SimulatedParticipant(Operator):
         if not isinstance(params, ParticipantParams):
             raise InvalidTypeError(f"params must be ParticipantParams; got {type(params).__name__}")
         self.params = params
-        self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
-        self.manual = manual
+        self.rng = _rng(rng)
+        self.manual = _flag("manual", manual)
         self.name = "participant"
         self.reset(np.zeros(3))
 
-    def reset(self, target: FloatArray) -> None:
-        self._target = np.asarray(target, float)
+    def reset(self, target: ArrayLike) -> None:
+        self._target = _pose("target", target)
         self._seen: deque[tuple[Observation, FloatArray]] = deque()  # what it saw, and then did
         self._held = KeyInput()
         self._next_decision = 0.0
@@ -193,6 +296,7 @@ class SimulatedParticipant(Operator):
         self._above = False
 
     def act(self, obs: Observation) -> KeyInput:
+        obs = _observation(obs)
         p = self.params
         while len(self._seen) > 1 and self._seen[1][0].time_s <= obs.time_s - p.reaction_s:
             self._seen.popleft()
@@ -248,9 +352,10 @@ class NoisyPilot(Operator):
     direction with probability ``p`` (0.15)."""
 
     def __init__(self, base: Operator, rng: np.random.Generator | int, p: float = 0.15) -> None:
+        _check_base(base)
         _check_p(p)
         self.base, self.p = base, p
-        self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        self.rng = _rng(rng)
         self.name = f"noisy({base.name})"
 
     def reset(self, target: FloatArray) -> None:
@@ -268,9 +373,10 @@ class LaggyPilot(Operator):
     """Reddy et al.'s laggy pilot: repeats its previous keys with probability ``p`` (0.8)."""
 
     def __init__(self, base: Operator, rng: np.random.Generator | int, p: float = 0.8) -> None:
+        _check_base(base)
         _check_p(p)
         self.base, self.p = base, p
-        self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        self.rng = _rng(rng)
         self.name = f"laggy({base.name})"
         self._last = KeyInput()
 
@@ -289,10 +395,10 @@ class GoalSwitchingOperator(Operator):
     """The wrapped operator heads for the trial's target until ``switch_at_s``, then for
     ``second`` (a grasp pose (3,)): a person who changes their mind midway."""
 
-    def __init__(self, base: Operator, second: FloatArray, switch_at_s: float) -> None:
-        if not (np.isfinite(switch_at_s) and switch_at_s >= 0.0):
-            raise InvalidArgumentError(f"switch_at_s must be finite and >= 0; got {switch_at_s}")
-        self.base, self.second, self.switch_at_s = base, np.asarray(second, float), float(switch_at_s)
+    def __init__(self, base: Operator, second: ArrayLike, switch_at_s: float) -> None:
+        _check_base(base)
+        switch_at_s = _real("switch_at_s", switch_at_s, 0.0, math.inf, unit="s")
+        self.base, self.second, self.switch_at_s = base, _pose("second", second), switch_at_s
         self.name = f"switching({base.name})"
         self.switched = False
 
@@ -308,5 +414,9 @@ class GoalSwitchingOperator(Operator):
 
 
 def _check_p(p: float) -> None:
-    if not (np.isfinite(p) and 0.0 <= p <= 1.0):
-        raise InvalidArgumentError(f"probability must be in [0, 1]; got {p}")
+    _real("p (a probability)", p, 0.0, 1.0)
+
+
+def _check_base(base: object) -> None:
+    if not isinstance(base, Operator):
+        raise InvalidTypeError(f"base must be an Operator; got {type(base).__name__}")

@@ -9,20 +9,30 @@ contact resembles (corners, for a pinch learnt on flat faces) contribute almost 
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from mjassist import se2
+from mjassist.checks import brief as _brief
 from mjassist.contact_model import LinkContacts
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
 from mjassist.features import SurfaceFeatures
-from mjassist.kde import DEFAULT_SIGMA_P_M, DEFAULT_SIGMA_THETA_RAD, PoseKDE, curvature_bandwidth
+from mjassist.kde import (
+    DEFAULT_SIGMA_P_M,
+    DEFAULT_SIGMA_THETA_RAD,
+    MAX_SIGMA_R,
+    MIN_SIGMA_M,
+    PoseKDE,
+    curvature_bandwidth,
+)
 
 FloatArray = NDArray[np.float64]
 
 DEFAULT_KERNELS = 3000
+MAX_KERNELS = 100_000
 # The curvature descriptor tells flat faces (|r| < ~2/m), discs (30-70/m) and corners (> 100/m)
 # apart; a bandwidth below ~20/m would make a pinch learnt on flat faces blind to every disc.
 SIGMA_R_FLOOR = 20.0
@@ -38,6 +48,14 @@ class QueryDensity:
     sigma_r: float
     mean_match: float
 
+    def __post_init__(self) -> None:
+        if not isinstance(self.kde, PoseKDE):
+            raise InvalidTypeError(f"kde must be a PoseKDE; got {type(self.kde).__name__}")
+        object.__setattr__(self, "sigma_r", _sigma_r(self.sigma_r))
+        m = self.mean_match
+        if isinstance(m, bool | np.bool_) or not isinstance(m, numbers.Real) or not m >= 0.0 or m == np.inf:
+            raise InvalidArgumentError(f"mean_match must be a finite number >= 0; got {_brief(m)}")
+
     @classmethod
     def build(
         cls,
@@ -50,16 +68,26 @@ class QueryDensity:
         sigma_theta_rad: float = DEFAULT_SIGMA_THETA_RAD,
         sigma_r: float | None = None,
     ) -> QueryDensity:
-        """``sigma_r`` (1/m) defaults to the contacts' own curvature spread, at least
-        ``SIGMA_R_FLOOR``."""
+        """``n_kernels`` in [1, ``MAX_KERNELS``]; ``sigma_r`` (1/m) defaults to the contacts' own
+        curvature spread, at least ``SIGMA_R_FLOOR``."""
+        if not isinstance(link, LinkContacts):
+            raise InvalidTypeError(f"link must be LinkContacts; got {type(link).__name__}")
+        if not isinstance(features, SurfaceFeatures):
+            raise InvalidTypeError(f"features must be SurfaceFeatures; got {type(features).__name__}")
         if not isinstance(rng, np.random.Generator):
             raise InvalidTypeError(f"rng must be a numpy Generator; got {type(rng).__name__}")
-        if not 1 <= n_kernels <= 100_000:
-            raise InvalidArgumentError(f"n_kernels must be in [1, 100000]; got {n_kernels}")
+        if isinstance(n_kernels, bool | np.bool_) or not isinstance(n_kernels, int | np.integer):
+            raise InvalidTypeError(f"n_kernels must be an int in [1, {MAX_KERNELS}]; got {_brief(n_kernels)}")
+        if not 1 <= n_kernels <= MAX_KERNELS:
+            raise InvalidArgumentError(f"n_kernels must be in [1, {MAX_KERNELS}]; got {_brief(n_kernels)}")
         if len(features) == 0:
             raise InvalidArgumentError("the scene has no surface features to build a query density on")
+        if not (np.all(np.isfinite(features.poses)) and np.all(np.isfinite(features.curvature))):
+            raise InvalidArgumentError("the surface features hold NaN or inf (points, normals or curvature)")
         if sigma_r is None:
             sigma_r = curvature_bandwidth(link.curvature, link.weights, floor=SIGMA_R_FLOOR)
+        else:
+            sigma_r = _sigma_r(sigma_r)
         # match[i, j] = w_j N(r_i | r_j, sigma_r), up to a constant that cancels.
         dr = features.curvature[:, None] - link.curvature[None, :]
         match = link.weights[None, :] * np.exp(-0.5 * (dr / sigma_r) ** 2)
@@ -84,3 +112,17 @@ class QueryDensity:
     def sample(self, rng: np.random.Generator, n: int) -> FloatArray:
         """(n, 3) link poses drawn from M^Li."""
         return self.kde.sample(rng, n).poses
+
+
+def _sigma_r(value: object) -> float:
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        raise InvalidTypeError(f"sigma_r must be a real number (1/m); got {_brief(value)}")
+    try:
+        v = float(value)
+    except OverflowError:  # an int beyond float range
+        v = np.inf
+    if not (np.isfinite(v) and MIN_SIGMA_M <= v <= MAX_SIGMA_R):
+        raise InvalidArgumentError(
+            f"sigma_r must be in [{MIN_SIGMA_M}, {MAX_SIGMA_R:g}] 1/m; got {_brief(value)}"
+        )
+    return v

@@ -13,7 +13,6 @@ the path (lifting straight up first if the start is lower), turning during the h
 from __future__ import annotations
 
 import logging
-import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import StrEnum
@@ -22,6 +21,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from mjassist.checks import real as _real
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
 from mjassist.grasps import (
     FINGERTIP_RADIUS_M,
@@ -107,15 +107,6 @@ class Rejection:
 
     candidate_index: int
     reason: str
-
-
-def _real(name: str, value: object, lo: float, hi: float, lo_open: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise InvalidTypeError(f"{name} must be a real number; got {value!r} of type {type(value).__name__}")
-    v = float(value)
-    if not (np.isfinite(v) and (lo < v if lo_open else lo <= v) and v <= hi):
-        raise InvalidArgumentError(f"{name} must be in {'(' if lo_open else '['}{lo}, {hi}]; got {value!r}")
-    return v
 
 
 def _polyline(vertices: FloatArray, step_m: float) -> tuple[FloatArray, FloatArray]:

@@ -52,7 +52,9 @@ def _error_line(capsys) -> str:
         (["frobnicate"], ["frobnicate", "scene", "grasps"]),
     ],
 )
-def test_bad_arguments_are_one_line_errors_with_exit_code_2(tmp_path, capsys, monkeypatch, argv, names) -> None:
+def test_bad_arguments_are_one_line_errors_with_exit_code_2(
+    tmp_path, capsys, monkeypatch, argv, names
+) -> None:
     monkeypatch.chdir(tmp_path)
     assert main(argv) == 2
     line = _error_line(capsys)

@@ -23,7 +23,7 @@ OPTIONS = [
 VALUES = st.one_of(
     st.integers(-(2**40), 2**40).map(str),
     st.floats(allow_nan=True, allow_infinity=True).map(repr),
-    st.sampled_from(["nan", "-inf", "1e309", "0x10", "", " ", "-", "--", "1_000", "３", "None", "x.png"]),
+    st.sampled_from(["nan", "-inf", "1e309", "0x10", "", " ", "-", "--", "1_000", "\uff13", "None", "x.png"]),
     st.sampled_from([*MODES, *OPERATORS, "kde", "antipodal", "pinch"]),
     st.text(max_size=12),
 )

@@ -93,7 +93,7 @@ def test_resume_under_other_versions_is_refused(reference, tmp_path) -> None:
 def test_a_corrupt_trials_csv_is_refused_and_never_appended_to(reference, tmp_path, damage) -> None:
     broken = damage((reference / "trials.csv").read_bytes())
     _copy(reference, tmp_path, broken)
-    with pytest.raises(StudyFileError, match="trials.csv"):
+    with pytest.raises(StudyFileError, match=r"trials\.csv"):
         run_study(CONFIG, tmp_path, resume=True, progress=False)
     assert (tmp_path / "trials.csv").read_bytes() == broken
 
@@ -104,7 +104,7 @@ def test_a_missing_or_corrupt_config_is_refused(reference, tmp_path) -> None:
     with pytest.raises(StudyFileError, match="not a study configuration"):
         run_study(CONFIG, tmp_path, resume=True, progress=False)
     (tmp_path / CONFIG_FILE).unlink()
-    with pytest.raises(StudyFileError, match="no study.json"):
+    with pytest.raises(StudyFileError, match=r"no study\.json"):
         run_study(CONFIG, tmp_path, resume=True, progress=False)
 
 
