@@ -1,0 +1,232 @@
+"""Regenerate every number the README and docs/ quote, on the installed (locked) versions.
+
+Runs, each in a scratch folder so the printed paths read as a user's would:
+
+- ``mjassist scene``, ``mjassist grasps`` and ``mjassist demo`` with their defaults: the example
+  lines of docs/cli.md;
+- the default ``mjassist study --workers 2``: the README's headline table;
+- the benchmarks (``tools/bench_*.py``): the tables of docs/development.md (``--skip-bench``
+  leaves them as they are).
+
+Writes ``docs/results.json`` (every figure, the versions, the machine) and rewrites the marked
+blocks (``<!-- regen:NAME -->`` ... ``<!-- /regen:NAME -->``) of README.md, docs/cli.md and
+docs/development.md. The seeds are the project's development seeds (study seed 0, scene seeds
+0 and 2); nothing here is a held-out result.
+
+    python tools/regen_results.py [--skip-bench] [--check]
+
+``--check`` regenerates and exits 1 if any block would change (nothing is written).
+"""
+
+# ruff: noqa: RUF001  # the tables are typeset: multiplication signs and dashes are meant
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import re
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+FILES = (ROOT / "README.md", ROOT / "docs" / "cli.md", ROOT / "docs" / "development.md")
+
+
+def run(cmd: list[str], cwd: Path) -> str:
+    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    done = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed ({done.returncode}): {done.stderr.strip()[-500:]}")
+    return done.stdout
+
+
+def mjassist(*args: str, cwd: Path) -> str:
+    return run([sys.executable, "-m", "mjassist", *args], cwd).strip()
+
+
+def bench(name: str, *args: str, cwd: Path) -> dict:
+    return json.loads(run([sys.executable, str(ROOT / "tools" / name), *args], cwd))
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{os.cpu_count()} cores, {cpu}, {platform.system()} {platform.release()}"
+
+
+def versions_line(v: dict) -> str:
+    keys = ("mjassist", "mujoco", "dm-control", "numpy", "scipy", "rerun-sdk", "python")
+    return ", ".join(f"{k} {v[k]}" for k in keys if v.get(k))
+
+
+def study_table(summary: dict) -> str:
+    rows = [
+        "| mode   | success | position error, mm (mean ± sd, median) "
+        "| execution time, s (mean ± sd, median) |",
+        "|--------|---------|----------------------------------------|---------------------------------------|",
+    ]
+    for mode, s in summary["modes"].items():
+        e, t = s["position_error_mm"], s["execution_time_s"]
+        success = f"{100 * s['success_rate']:.0f} %"
+        error = f"{e['mean']:.1f} ± {e['sd']:.1f}, {e['median']:.1f}"
+        time = f"{t['mean']:.2f} ± {t['sd']:.2f}, {t['median']:.2f}"
+        rows.append(f"| {mode:<6} | {success:<7} | {error:<38} | {time:<37} |")
+    return "\n".join(rows)
+
+
+def study_tests(summary: dict) -> str:
+    lines = []
+    for test in summary["paired_tests"]:
+        if test.get("wilcoxon_p") is None:
+            continue
+        unit = "mm" if test["metric"] == "position_error_mm" else "s"
+        what = "error" if unit == "mm" else "time"
+        lines.append(
+            f"- {test['a']} minus {test['b']}, {what}: {test['mean_difference']:+.2f} {unit} over "
+            f"{test['n_pairs']} paired successes, Wilcoxon p = {test['wilcoxon_p']:.2g}"
+        )
+    return "\n".join(lines)
+
+
+def blocks(results: dict) -> dict[str, str]:
+    v, study = results["versions"], results["study"]
+    n = study["config"]["participants"] * study["config"]["trials"]
+    provenance = (
+        f"Development seeds (study seed 0: {n} paired trials per mode, scene seeds 0–"
+        f"{1000 * (study['config']['participants'] - 1) + study['config']['trials'] - 1}); "
+        f"{versions_line(v)}; {results['machine']}; regenerate with `python tools/regen_results.py`."
+    )
+    out = {
+        "study-table": study_table(study) + "\n\n" + study_tests(study) + "\n\n" + provenance,
+        "demo-line": f"```\n{results['lines']['demo']}\n```",
+        "scene-line": f"```\n{results['lines']['scene']}\n```",
+        "grasps-line": f"```\n{results['lines']['grasps']}\n```",
+    }
+    if "bench" in results:
+        out["bench"] = bench_text(results["bench"], v, results["machine"])
+    return out
+
+
+def bench_text(b: dict, v: dict, where: str) -> str:
+    g, a, t, s = b["grasps"], b["assist"], b["trials"], b["scene"]
+    kde, anti = g["summary"]["kde"], g["summary"]["antipodal"]
+    steps = a["step_us"]
+    lines = [
+        f"Measured with {versions_line(v)} on {where} (development seeds).",
+        "",
+        f"Scenes (`tools/bench_scene.py --seeds 20`, {s['objects']} objects): generation "
+        f"{s['generate_ms']:.0f} ms median ({s['generate_in_steps']:.0f} mj_steps of the same scene), "
+        f"range scan {s['range_scan_ms']:.1f} ms and features {s['estimate_features_ms']:.1f} ms "
+        f"({s['features']} features; mj_step {1e3 * s['mj_step_ms']:.0f} µs).",
+        "",
+        f"Grasps (`tools/bench_grasps.py --seeds 20`, {g['objects']}-object clutter; "
+        f"{g['graspable_objects_per_scene']:.2f} graspable objects per scene by the oracle):",
+        "",
+        "| per scene                                 | KDE (paper + cone) | antipodal |",
+        "|-------------------------------------------|--------------------|-----------|",
+        f"| candidates (mean)                         | {kde['mean_candidates']:.1f}{'':<15}| "
+        f"{anti['mean_candidates']:.1f}{'':<6}|",
+        f"| graspable objects covered (pooled)        | {100 * kde['pooled_coverage']:.0f} %{'':<14}| "
+        f"{100 * anti['pooled_coverage']:.0f} %{'':<5}|",
+        f"| top 10 verified in physics (mean)         | {100 * kde['mean_top10_verified']:.0f} %{'':<14}| "
+        f"{100 * anti['mean_top10_verified']:.0f} %{'':<5}|",
+        f"| generation, median                        | {kde['median_generation_ms']:.0f} ms{'':<13}| "
+        f"{anti['median_generation_ms']:.0f} ms{'':<4}|",
+        f"| verification per candidate, median        "
+        f"| {kde['median_verify_ms_per_candidate']:.0f} ms{'':<14}| "
+        f"{anti['median_verify_ms_per_candidate']:.0f} ms{'':<5}|",
+        "",
+        f"Assistance (`tools/bench_assist.py`, {a['candidates']} candidates × {a['waypoints']} waypoints, "
+        "median over 5000 steps): one step "
+        + ", ".join(f"{k} {us:.0f} µs ({a['step_in_mj_steps'][k]:.2f} mj_steps)" for k, us in steps.items())
+        + f"; the bank's gains {a['gains_us']:.0f} µs; "
+        f"mj_step of a 10-object scene {a['mj_step_us']:.0f} µs.",
+        "",
+        f"Trials (`tools/bench_trials.py`): a {t['trial_sim_s']:.1f} s assisted trial without video "
+        f"simulates in {t['trial_wall_s']:.2f} s ({t['trial_real_time_factor']:.0f}× real time); "
+        f"video renders at {t['video_fps_640x480']:.1f} frames/s at 640×480"
+        + (
+            f"; the default study takes {t['default_study_s_2_workers']:.0f} s with 2 workers."
+            if "default_study_s_2_workers" in t
+            else "."
+        ),
+    ]
+    return "\n".join(lines)
+
+
+def rewrite(text: str, new: dict[str, str]) -> str:
+    for name, body in new.items():
+        pattern = re.compile(rf"(<!-- regen:{name} -->\n)(?:.*?\n)?(<!-- /regen:{name} -->)", re.S)
+        text = pattern.sub(lambda m, body=body: m.group(1) + body + "\n" + m.group(2), text)
+    return text
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--skip-bench", action="store_true", help="keep the benchmark tables")
+    parser.add_argument("--check", action="store_true", help="exit 1 if any block would change")
+    parser.add_argument(
+        "--from-results", action="store_true", help="rewrite the blocks from docs/results.json, run nothing"
+    )
+    args = parser.parse_args()
+    if args.from_results:
+        return write_blocks(json.loads((ROOT / "docs" / "results.json").read_text()), check=args.check)
+    from mjassist.provenance import versions
+
+    results: dict = {"versions": versions(), "machine": machine()}
+    with tempfile.TemporaryDirectory() as tmp:
+        cwd = Path(tmp)
+        results["lines"] = {
+            "scene": mjassist("scene", cwd=cwd),
+            "grasps": mjassist("grasps", cwd=cwd),
+            "demo": mjassist("demo", cwd=cwd),
+        }
+        mjassist("study", "--workers", "2", cwd=cwd)
+        results["study"] = json.loads((cwd / "out" / "study" / "summary.json").read_text())
+        if not args.skip_bench:
+            results["bench"] = {
+                "scene": bench("bench_scene.py", "--seeds", "20", cwd=cwd),
+                "grasps": bench("bench_grasps.py", "--seeds", "20", cwd=cwd),
+                "assist": bench("bench_assist.py", cwd=cwd),
+                "trials": bench("bench_trials.py", cwd=cwd),
+            }
+            for b in results["bench"].values():
+                b.pop("per_scene", None)
+    if not args.check:
+        previous = {}
+        path = ROOT / "docs" / "results.json"
+        if path.exists() and args.skip_bench:
+            previous = json.loads(path.read_text()).get("bench", {})
+        if previous:
+            results.setdefault("bench", previous)
+        from mjassist.outputs import strict
+
+        path.write_text(json.dumps(strict(results), indent=2, allow_nan=False) + "\n")
+    return write_blocks(results, check=args.check)
+
+
+def write_blocks(results: dict, *, check: bool) -> int:
+    new = blocks(results)
+    changed = []
+    for path in FILES:
+        before = path.read_text()
+        after = rewrite(before, new)
+        if after != before:
+            changed.append(path.name)
+            if not check:
+                path.write_text(after)
+    print(f"{'would change' if check else 'rewrote'}: {', '.join(changed) or 'nothing'}")
+    return 1 if check and changed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
