@@ -18,19 +18,19 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 # Which module defines each public name.
 _MODULES: dict[str, tuple[str, ...]] = {
-    "mjassist.antipodal": ("antipodal_grasps",),
-    "mjassist.assist": (
+    "mjassist.grasping.antipodal": ("antipodal_grasps",),
+    "mjassist.assistance.assist": (
         "Assistant",
         "Command",
         "Mode",
         "StepInfo",
         "UserInput",
     ),
-    "mjassist.contact_model": (
+    "mjassist.grasping.contact_model": (
         "ContactModel",
         "LinkContacts",
     ),
-    "mjassist.demo": (
+    "mjassist.grasping.demo": (
         "Demonstration",
         "available_demos",
         "load_demo",
@@ -44,42 +44,42 @@ _MODULES: dict[str, tuple[str, ...]] = {
         "SceneFileError",
         "SimulationError",
     ),
-    "mjassist.features": (
+    "mjassist.perception.features": (
         "SurfaceFeatures",
         "estimate_features",
         "scan",
     ),
-    "mjassist.generate": ("generate_grasps",),
-    "mjassist.grasps": (
+    "mjassist.grasping.generate": ("generate_grasps",),
+    "mjassist.grasping.grasps": (
         "CollisionChecker",
         "GraspCandidate",
         "Method",
         "Outcome",
         "Verification",
     ),
-    "mjassist.gripper": ("GripperIndex",),
-    "mjassist.intent": (
+    "mjassist.hands.gripper": ("GripperIndex",),
+    "mjassist.assistance.intent": (
         "IntentEstimate",
         "IntentEstimator",
         "IntentMode",
         "SelectionCost",
     ),
-    "mjassist.kde": ("PoseKDE",),
-    "mjassist.lqr": (
+    "mjassist.grasping.kde": ("PoseKDE",),
+    "mjassist.assistance.lqr": (
         "CostSchedule",
         "GainTable",
         "PAPER_SCHEDULE",
         "solve_gains",
     ),
-    "mjassist.metrics": (
+    "mjassist.experiment.metrics": (
         "TrialMetrics",
         "metrics",
     ),
-    "mjassist.objects": (
+    "mjassist.scene.objects": (
         "ObjectInfo",
         "ShapeKind",
     ),
-    "mjassist.operators": (
+    "mjassist.experiment.operators": (
         "GoalSwitchingOperator",
         "KeyInput",
         "LaggyPilot",
@@ -90,59 +90,59 @@ _MODULES: dict[str, tuple[str, ...]] = {
         "ScriptedOperator",
         "SimulatedParticipant",
     ),
-    "mjassist.plan": (
+    "mjassist.assistance.plan": (
         "AssistancePlan",
         "plan_assistance",
     ),
-    "mjassist.query": ("QueryDensity",),
-    "mjassist.recording": (
+    "mjassist.grasping.query": ("QueryDensity",),
+    "mjassist.viz.recording": (
         "TrialRecording",
         "record_trial",
     ),
-    "mjassist.scene": (
+    "mjassist.scene.scene": (
         "MAX_OBJECTS",
         "Scene",
     ),
-    "mjassist.select": ("GraspSet",),
-    "mjassist.sensing": (
+    "mjassist.grasping.select": ("GraspSet",),
+    "mjassist.perception.sensing": (
         "RangeScan",
         "range_scan",
     ),
-    "mjassist.study": (
+    "mjassist.experiment.study": (
         "StudyConfig",
         "run_study",
     ),
-    "mjassist.trajectory": (
+    "mjassist.assistance.trajectory": (
         "TrajectoryBank",
         "plan_trajectories",
     ),
-    "mjassist.trial": (
+    "mjassist.experiment.trial": (
         "TrialSetup",
         "run_trial",
     ),
-    "mjassist.trial_log": (
+    "mjassist.experiment.trial_log": (
         "Event",
         "TrialLog",
     ),
-    "mjassist.verify": (
+    "mjassist.grasping.verify": (
         "verify_grasp",
         "verify_grasps",
     ),
-    "mjassist.video": (
+    "mjassist.viz.video": (
         "TrialRenderer",
         "render_trial",
         "trial_frames",
     ),
 }
 _EXPORTS = {name: module for module, names in _MODULES.items() for name in names}
-_SUBMODULES = ("se2", "tasks")
+_SUBMODULES = {"se2": "mjassist.geometry.se2", "tasks": "mjassist.tasks"}
 
 if TYPE_CHECKING:
-    from mjassist import se2  # mjassist.tasks ships from tasks/ and loads on first use
-    from mjassist.antipodal import antipodal_grasps
-    from mjassist.assist import Assistant, Command, Mode, StepInfo, UserInput
-    from mjassist.contact_model import ContactModel, LinkContacts
-    from mjassist.demo import Demonstration, available_demos, load_demo
+    from mjassist.assistance.assist import Assistant, Command, Mode, StepInfo, UserInput
+    from mjassist.assistance.intent import IntentEstimate, IntentEstimator, IntentMode, SelectionCost
+    from mjassist.assistance.lqr import PAPER_SCHEDULE, CostSchedule, GainTable, solve_gains
+    from mjassist.assistance.plan import AssistancePlan, plan_assistance
+    from mjassist.assistance.trajectory import TrajectoryBank, plan_trajectories
     from mjassist.errors import (
         DataFileError,
         InvalidArgumentError,
@@ -152,16 +152,8 @@ if TYPE_CHECKING:
         SceneFileError,
         SimulationError,
     )
-    from mjassist.features import SurfaceFeatures, estimate_features, scan
-    from mjassist.generate import generate_grasps
-    from mjassist.grasps import CollisionChecker, GraspCandidate, Method, Outcome, Verification
-    from mjassist.gripper import GripperIndex
-    from mjassist.intent import IntentEstimate, IntentEstimator, IntentMode, SelectionCost
-    from mjassist.kde import PoseKDE
-    from mjassist.lqr import PAPER_SCHEDULE, CostSchedule, GainTable, solve_gains
-    from mjassist.metrics import TrialMetrics, metrics
-    from mjassist.objects import ObjectInfo, ShapeKind
-    from mjassist.operators import (
+    from mjassist.experiment.metrics import TrialMetrics, metrics
+    from mjassist.experiment.operators import (
         GoalSwitchingOperator,
         KeyInput,
         LaggyPilot,
@@ -172,23 +164,31 @@ if TYPE_CHECKING:
         ScriptedOperator,
         SimulatedParticipant,
     )
-    from mjassist.plan import AssistancePlan, plan_assistance
-    from mjassist.query import QueryDensity
-    from mjassist.recording import TrialRecording, record_trial
-    from mjassist.scene import MAX_OBJECTS, Scene
-    from mjassist.select import GraspSet
-    from mjassist.sensing import RangeScan, range_scan
-    from mjassist.study import StudyConfig, run_study
-    from mjassist.trajectory import TrajectoryBank, plan_trajectories
-    from mjassist.trial import TrialSetup, run_trial
-    from mjassist.trial_log import Event, TrialLog
-    from mjassist.verify import verify_grasp, verify_grasps
-    from mjassist.video import TrialRenderer, render_trial, trial_frames
+    from mjassist.experiment.study import StudyConfig, run_study
+    from mjassist.experiment.trial import TrialSetup, run_trial
+    from mjassist.experiment.trial_log import Event, TrialLog
+    from mjassist.geometry import se2  # mjassist.tasks ships from tasks/ and loads on first use
+    from mjassist.grasping.antipodal import antipodal_grasps
+    from mjassist.grasping.contact_model import ContactModel, LinkContacts
+    from mjassist.grasping.demo import Demonstration, available_demos, load_demo
+    from mjassist.grasping.generate import generate_grasps
+    from mjassist.grasping.grasps import CollisionChecker, GraspCandidate, Method, Outcome, Verification
+    from mjassist.grasping.kde import PoseKDE
+    from mjassist.grasping.query import QueryDensity
+    from mjassist.grasping.select import GraspSet
+    from mjassist.grasping.verify import verify_grasp, verify_grasps
+    from mjassist.hands.gripper import GripperIndex
+    from mjassist.perception.features import SurfaceFeatures, estimate_features, scan
+    from mjassist.perception.sensing import RangeScan, range_scan
+    from mjassist.scene.objects import ObjectInfo, ShapeKind
+    from mjassist.scene.scene import MAX_OBJECTS, Scene
+    from mjassist.viz.recording import TrialRecording, record_trial
+    from mjassist.viz.video import TrialRenderer, render_trial, trial_frames
 
 
 def __getattr__(name: str) -> object:
     if name in _SUBMODULES:
-        return importlib.import_module(f"mjassist.{name}")
+        return importlib.import_module(_SUBMODULES[name])
     if name in _EXPORTS:
         value = getattr(importlib.import_module(_EXPORTS[name]), name)
         globals()[name] = value  # later look-ups are plain attribute reads

@@ -188,7 +188,7 @@ def _add_trial_options(p: argparse.ArgumentParser, *, seed: int, objects: int) -
 
 
 def load_scene(args: argparse.Namespace):  # type: ignore[no-untyped-def]
-    from mjassist.scene import Scene
+    from mjassist.scene.scene import Scene
 
     if args.scene is not None:
         return Scene.from_mjcf(args.scene)
@@ -205,9 +205,9 @@ def _even_size(args: argparse.Namespace) -> None:
 
 
 def cmd_scene(args: argparse.Namespace, outputs: Outputs) -> int:
-    from mjassist.features import scan
     from mjassist.outputs import atomic_path, check_out_file
-    from mjassist.render import SceneRenderer, save_png
+    from mjassist.perception.features import scan
+    from mjassist.viz.render import SceneRenderer, save_png
 
     out = check_out_file(args.out if args.out is not None else Path("out/scene/scene.png"), (".png",))
     scene = load_scene(args)
@@ -235,15 +235,15 @@ def scene_record(scene: Any) -> dict[str, object]:
 
 
 def cmd_grasps(args: argparse.Namespace, outputs: Outputs) -> int:
-    from mjassist.antipodal import antipodal_grasps
-    from mjassist.contact_model import ContactModel
-    from mjassist.demo import available_demos
     from mjassist.errors import InvalidArgumentError
-    from mjassist.features import scan
-    from mjassist.generate import generate_grasps
+    from mjassist.grasping.antipodal import antipodal_grasps
+    from mjassist.grasping.contact_model import ContactModel
+    from mjassist.grasping.demo import available_demos
+    from mjassist.grasping.generate import generate_grasps
     from mjassist.outputs import atomic_path, check_out_dir, write_json
+    from mjassist.perception.features import scan
     from mjassist.provenance import versions
-    from mjassist.render import SceneRenderer, save_png
+    from mjassist.viz.render import SceneRenderer, save_png
 
     if args.method == "kde" and args.demo not in available_demos():
         raise InvalidArgumentError(f"unknown demonstration {args.demo!r}; available: {available_demos()}")
@@ -299,11 +299,11 @@ def _trial_report(log: Any, m: Any, args: argparse.Namespace) -> dict[str, objec
 def cmd_trial(args: argparse.Namespace, outputs: Outputs) -> int:
     import numpy as np
 
-    from mjassist.metrics import metrics
-    from mjassist.operators import ParticipantParams
+    from mjassist.experiment.metrics import metrics
+    from mjassist.experiment.operators import ParticipantParams
+    from mjassist.experiment.study import make_operator
+    from mjassist.experiment.trial import TrialSetup, run_trial
     from mjassist.outputs import atomic_path, check_out_dir, write_json
-    from mjassist.study import make_operator
-    from mjassist.trial import TrialSetup, run_trial
 
     if args.video:
         _even_size(args)
@@ -318,13 +318,13 @@ def cmd_trial(args: argparse.Namespace, outputs: Outputs) -> int:
     m = metrics(log)
     written = [outputs.add(write_json(out / "trial.json", _trial_report(log, m, args)))]
     if args.video:
-        from mjassist.video import render_trial
+        from mjassist.viz.video import render_trial
 
         with atomic_path(out / "trial.mp4") as tmp:
             render_trial(log, tmp, width=args.width, height=args.height)
         written.append(outputs.add(out / "trial.mp4"))
     if args.rerun:
-        from mjassist.recording import record_trial
+        from mjassist.viz.recording import record_trial
 
         with atomic_path(out / "trial.rrd") as tmp:
             record_trial(log, tmp)
@@ -340,9 +340,9 @@ def cmd_trial(args: argparse.Namespace, outputs: Outputs) -> int:
 
 
 def cmd_study(args: argparse.Namespace, outputs: Outputs) -> int:
+    from mjassist.experiment.report import format_table
+    from mjassist.experiment.study import StudyConfig, run_study
     from mjassist.outputs import check_out_dir
-    from mjassist.study import StudyConfig, run_study
-    from mjassist.study_report import format_table
 
     config = StudyConfig(
         participants=args.participants,
@@ -373,9 +373,9 @@ def cmd_study(args: argparse.Namespace, outputs: Outputs) -> int:
 
 
 def cmd_teleop(args: argparse.Namespace, outputs: Outputs) -> int:
-    from mjassist.metrics import metrics
+    from mjassist.experiment.metrics import metrics
     from mjassist.outputs import check_out_dir
-    from mjassist.teleop import run_teleop
+    from mjassist.teleop.session import run_teleop
 
     _even_size(args)
     for path in (args.rerun, args.video, args.state_log):
@@ -418,7 +418,7 @@ class _VersionAction(argparse.Action):
 
 
 def _keymap_epilog() -> str:
-    from mjassist.teleop_trial import keymap_text
+    from mjassist.teleop.trial import keymap_text
 
     return keymap_text()
 

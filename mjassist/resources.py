@@ -7,6 +7,10 @@ from pathlib import Path
 
 from mjassist.errors import InvalidArgumentError
 
+# One folder per model, as mujoco_menagerie does: the robot's MJCF and a scene that includes it.
+PLANAR_GRIPPER = "planar_gripper/gripper.xml"
+PLANAR_SCENE = "planar_gripper/scene.xml"
+
 
 def models_dir() -> Path:
     """The installed ``models/`` folder as a real directory (MJCF includes need one)."""
@@ -21,10 +25,11 @@ def models_dir() -> Path:
 
 
 def model_file(name: str) -> Path:
-    """Path of a shipped model file, e.g. ``model_file("scene.xml")``."""
+    """Path of a shipped model file, e.g. ``model_file(PLANAR_SCENE)``."""
     path = models_dir() / name
     if not path.is_file():
-        available = sorted(p.name for p in models_dir().iterdir() if p.suffix in {".xml", ".npz"})
+        root = models_dir()
+        available = sorted(str(p.relative_to(root)) for p in root.rglob("*") if p.suffix in {".xml", ".npz"})
         raise InvalidArgumentError(f"no shipped model file {name!r}; available: {available}")
     return path
 
@@ -34,7 +39,7 @@ def offscreen_size() -> tuple[int, int]:
     renderer of a mjassist scene can make; read from ``scene.xml`` without compiling it."""
     import xml.etree.ElementTree as ET
 
-    node = ET.parse(model_file("scene.xml")).getroot().find("visual/global")
+    node = ET.parse(model_file(PLANAR_SCENE)).getroot().find("visual/global")
     if node is None:
         return 640, 480  # MuJoCo's default offscreen buffer
     return int(node.get("offwidth", 640)), int(node.get("offheight", 480))

@@ -67,17 +67,17 @@ from dm_control.utils import containers, rewards
 from dm_env import specs
 from numpy.typing import NDArray
 
-from mjassist import se2
-from mjassist.assist import Assistant, Mode, StepInfo
-from mjassist.contact_model import ContactModel
+from mjassist.assistance.assist import Assistant, Mode, StepInfo
+from mjassist.assistance.plan import sense_and_plan
+from mjassist.assistance.trajectory import CONTROL_DT_S
 from mjassist.errors import InvalidArgumentError, InvalidTypeError, SceneError
-from mjassist.generate import DEFAULT_SAMPLES
-from mjassist.operators import KEYPAD_SPEED_M_S
-from mjassist.plan import sense_and_plan
-from mjassist.resources import model_file
-from mjassist.scene import MAX_OBJECTS, Scene
-from mjassist.trajectory import CONTROL_DT_S
-from mjassist.trial import HOLD_S, LIFT_M, LIFT_SPEED_M_S, MIN_RISE, SETTLE_GRIP_S
+from mjassist.experiment.operators import KEYPAD_SPEED_M_S
+from mjassist.experiment.trial import HOLD_S, LIFT_M, LIFT_SPEED_M_S, MIN_RISE, SETTLE_GRIP_S
+from mjassist.geometry import se2
+from mjassist.grasping.contact_model import ContactModel
+from mjassist.grasping.generate import DEFAULT_SAMPLES
+from mjassist.resources import PLANAR_SCENE, model_file
+from mjassist.scene.scene import MAX_OBJECTS, Scene
 
 from .planar_physics import TARGET_RGBA, Episode, Physics
 from .policies import RandomPolicy, ScriptedPolicy
@@ -497,7 +497,7 @@ def _make(
     """The environment of a ``task_type`` task on an empty scene (the first reset loads the first
     clutter), its settings checked first (``_environment_settings``); the task plans at the
     environment's control timestep."""
-    physics = Physics.from_xml_path(str(model_file("scene.xml")))
+    physics = Physics.from_xml_path(str(model_file(PLANAR_SCENE)))
     settings = environment_settings(time_limit, environment_kwargs, physics.timestep())
     task = task_type(**task_kwargs)
     env = control.Environment(physics, task, **settings)

@@ -11,17 +11,17 @@ from dm_control import mujoco
 from dm_control.mujoco import wrapper
 from numpy.typing import NDArray
 
-from mjassist import se2
-from mjassist.features import SurfaceFeatures
-from mjassist.gripper import FINGERTIP_GEOMS
-from mjassist.plan import AssistancePlan
-from mjassist.scene import Scene
+from mjassist.assistance.plan import AssistancePlan
+from mjassist.geometry import se2
+from mjassist.hands.gripper import FINGERTIP_GEOMS
+from mjassist.perception.features import SurfaceFeatures
+from mjassist.scene.scene import Scene
 
 FloatArray = NDArray[np.float64]
 
 TIP_SUCCESS_RGBA = np.array([0.2, 0.9, 0.3, 1.0])  # visualize_reward: fingertips turn green
-# The target object in renders: magenta, as its outline in trial videos (mjassist.video), and in
-# no prop's palette (mjassist.objects.PALETTE).
+# The target object in renders: magenta, as its outline in trial videos (mjassist.viz.video), and in
+# no prop's palette (mjassist.scene.objects.PALETTE).
 TARGET_RGBA = np.array([1.0, 0.0, 1.0, 1.0])
 _TCP_JOINTS = ["gripper_x", "gripper_z", "gripper_theta"]
 

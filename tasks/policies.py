@@ -10,9 +10,9 @@ from dm_control.rl import control
 from dm_env import specs
 from numpy.typing import NDArray
 
-from mjassist.grasps import MIN_APERTURE_M, OPENING_MARGIN_M
-from mjassist.operators import Observation, ScriptedOperator
-from mjassist.trial import LIFT_SPEED_M_S, SETTLE_GRIP_S
+from mjassist.experiment.operators import Observation, ScriptedOperator
+from mjassist.experiment.trial import LIFT_SPEED_M_S, SETTLE_GRIP_S
+from mjassist.grasping.grasps import MIN_APERTURE_M, OPENING_MARGIN_M
 
 FloatArray = NDArray[np.float64]
 

@@ -10,8 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from mjassist.assistance.trajectory import CONTROL_DT_S
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
-from mjassist.trajectory import CONTROL_DT_S
 
 # control.Environment's keyword arguments (its physics and task are the factory's).
 ENVIRONMENT_KWARGS = ("time_limit", "control_timestep", "n_sub_steps", "flat_observation", "legacy_step")

@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 
 import mjassist as mja
-from mjassist.trial_log import Event, TrialLog
+from mjassist.experiment.trial_log import Event, TrialLog
 
 
 @functools.cache

@@ -12,16 +12,9 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from mjassist import se2
-from mjassist.assist import Assistant, Command, Mode, UserInput
-from mjassist.contact_model import ContactModel, LinkContacts
-from mjassist.demo import Demonstration, load_demo, record_pinch
-from mjassist.errors import InvalidArgumentError, InvalidTypeError, MjassistError, NumericalError
-from mjassist.features import SurfaceFeatures
-from mjassist.grasps import MIN_APERTURE_M, GraspCandidate, Method
-from mjassist.intent import IntentEstimator, SelectionCost
-from mjassist.kde import MAX_SAMPLES, PoseKDE, curvature_bandwidth
-from mjassist.lqr import (
+from mjassist.assistance.assist import Assistant, Command, Mode, UserInput
+from mjassist.assistance.intent import IntentEstimator, SelectionCost
+from mjassist.assistance.lqr import (
     MAX_GAIN_STEPS,
     PAPER_SCHEDULE,
     CostSchedule,
@@ -31,7 +24,9 @@ from mjassist.lqr import (
     riccati_discrete,
     solve_gains,
 )
-from mjassist.operators import (
+from mjassist.assistance.trajectory import CONTROL_DT_S, TrajectoryBank
+from mjassist.errors import InvalidArgumentError, InvalidTypeError, MjassistError, NumericalError
+from mjassist.experiment.operators import (
     GoalSwitchingOperator,
     KeyInput,
     LaggyPilot,
@@ -42,8 +37,13 @@ from mjassist.operators import (
     SimulatedParticipant,
     best_key,
 )
-from mjassist.query import QueryDensity
-from mjassist.trajectory import CONTROL_DT_S, TrajectoryBank
+from mjassist.geometry import se2
+from mjassist.grasping.contact_model import ContactModel, LinkContacts
+from mjassist.grasping.demo import Demonstration, load_demo, record_pinch
+from mjassist.grasping.grasps import MIN_APERTURE_M, GraspCandidate, Method
+from mjassist.grasping.kde import MAX_SAMPLES, PoseKDE, curvature_bandwidth
+from mjassist.grasping.query import QueryDensity
+from mjassist.perception.features import SurfaceFeatures
 
 START = np.array([0.0, 0.3, 0.0])
 GOALS = np.array([[-0.15, 0.05, 0.3], [0.0, 0.04, 0.0], [0.15, 0.06, -0.4]])

@@ -10,11 +10,11 @@ import pytest
 from conftest import generated
 
 import mjassist as mja
-from mjassist.assist import MAX_SPEED_M_S, Assistant, Mode, UserInput
-from mjassist.contact_model import ContactModel
+from mjassist.assistance.assist import MAX_SPEED_M_S, Assistant, Mode, UserInput
+from mjassist.assistance.intent import IntentEstimator
+from mjassist.assistance.trajectory import TrajectoryBank, plan_trajectories
 from mjassist.errors import InvalidArgumentError
-from mjassist.intent import IntentEstimator
-from mjassist.trajectory import TrajectoryBank, plan_trajectories
+from mjassist.grasping.contact_model import ContactModel
 
 SPEED = 0.1  # m/s: 4 mm per 0.04 s control step, the keypad's pace
 

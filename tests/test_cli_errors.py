@@ -93,12 +93,12 @@ def test_out_on_a_read_only_filesystem(tmp_path, capsys, monkeypatch) -> None:
 
 
 def test_video_size_is_checked_before_the_trial(tmp_path, capsys, monkeypatch) -> None:
-    import mjassist.trial
+    import mjassist.experiment.trial
 
     def never(*_args, **_kwargs):
         raise AssertionError("the trial was prepared before its arguments were checked")
 
-    monkeypatch.setattr(mjassist.trial.TrialSetup, "prepare", never)
+    monkeypatch.setattr(mjassist.experiment.trial.TrialSetup, "prepare", never)
     assert main(["trial", "--video", "--width", "321", "--out", str(tmp_path / "t")]) == 2
     assert "even" in _error_line(capsys)
 
@@ -111,13 +111,13 @@ def test_a_study_rejected_for_its_arguments_leaves_nothing_behind(tmp_path, caps
 
 
 def test_ctrl_c_prints_one_line_exits_130_and_says_what_was_written(tmp_path, capsys, monkeypatch) -> None:
-    import mjassist.study
+    import mjassist.experiment.study
 
     def interrupted(config, out, **_kwargs):
         (Path(out) / "trials.csv").write_text("partial")
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(mjassist.study, "run_study", interrupted)
+    monkeypatch.setattr(mjassist.experiment.study, "run_study", interrupted)
     out = tmp_path / "s"
     assert main(["study", "--out", str(out)]) == 130
     line = _error_line(capsys)

@@ -18,10 +18,10 @@ import numpy as np
 import pytest
 from test_api_validation import synthetic_link
 
-from mjassist.contact_model import ContactModel
 from mjassist.datafile import MAX_FILE_BYTES
-from mjassist.demo import Demonstration, load_demo
 from mjassist.errors import DataFileError, InvalidTypeError
+from mjassist.grasping.contact_model import ContactModel
+from mjassist.grasping.demo import Demonstration, load_demo
 
 Loader = Callable[[Path], object]
 LOADERS = {"demo": Demonstration.load, "model": ContactModel.load}

@@ -8,12 +8,13 @@ import numpy as np
 import pytest
 
 import mjassist as mja
-from mjassist import se2
-from mjassist.contact_model import ContactModel, LinkContacts
-from mjassist.demo import Demonstration, available_demos, load_demo, record_pinch
 from mjassist.errors import DataFileError, InvalidArgumentError
-from mjassist.grasps import FINGERTIP_RADIUS_M
-from mjassist.query import QueryDensity
+from mjassist.geometry import se2
+from mjassist.grasping.contact_model import ContactModel, LinkContacts
+from mjassist.grasping.demo import Demonstration, available_demos, load_demo, record_pinch
+from mjassist.grasping.grasps import FINGERTIP_RADIUS_M
+from mjassist.grasping.query import QueryDensity
+from mjassist.scene.objects import PropSpec, disc_outline
 
 
 @functools.cache
@@ -147,7 +148,7 @@ def test_query_density_weights_follow_curvature_similarity() -> None:
     _, _, box_features = demo_scene_and_features()
     q_box = QueryDensity.build(model.links[0], box_features, np.random.default_rng(0))
     disc = mja.Scene.from_props(
-        [mja.objects.PropSpec(mja.ShapeKind.DISC, np.array([0.02]), mja.objects.disc_outline(0.02))],
+        [PropSpec(mja.ShapeKind.DISC, np.array([0.02]), disc_outline(0.02))],
         [(0.0, 0.0)],
     )
     q_disc = QueryDensity.build(model.links[0], mja.scan(disc), np.random.default_rng(0))

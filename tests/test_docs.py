@@ -75,8 +75,8 @@ def test_the_demo_example_is_what_the_trial_prints(tmp_path, monkeypatch, capsys
 
 def test_the_default_study_reproduces_the_readme_table(tmp_path) -> None:
     """The headline numbers, bit for bit, from the default study on the locked versions."""
+    from mjassist.experiment.study import StudyConfig, run_study
     from mjassist.outputs import strict
-    from mjassist.study import StudyConfig, run_study
 
     results = _results()
     summary = run_study(StudyConfig(), tmp_path, workers=2, progress=False)

@@ -22,15 +22,18 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 from test_api_validation import BANK, FEATURES, LINK, START, synthetic_link
 
-from mjassist import se2
-from mjassist.assist import Assistant, Command, Mode, UserInput
-from mjassist.contact_model import ContactModel, LinkContacts
-from mjassist.demo import Demonstration, load_demo
+from mjassist.assistance.assist import Assistant, Command, Mode, UserInput
+from mjassist.assistance.intent import IntentEstimator, IntentMode, SelectionCost
+from mjassist.assistance.lqr import (
+    MAX_GAIN_STEPS,
+    PAPER_SCHEDULE,
+    CostSchedule,
+    closed_form_gain,
+    solve_gains,
+)
+from mjassist.assistance.trajectory import TrajectoryBank
 from mjassist.errors import DataFileError, MjassistError
-from mjassist.intent import IntentEstimator, IntentMode, SelectionCost
-from mjassist.kde import MAX_SAMPLES, PoseKDE, curvature_bandwidth
-from mjassist.lqr import MAX_GAIN_STEPS, PAPER_SCHEDULE, CostSchedule, closed_form_gain, solve_gains
-from mjassist.operators import (
+from mjassist.experiment.operators import (
     GoalSwitchingOperator,
     KeyInput,
     LaggyPilot,
@@ -42,8 +45,11 @@ from mjassist.operators import (
     SimulatedParticipant,
     best_key,
 )
-from mjassist.query import QueryDensity
-from mjassist.trajectory import TrajectoryBank
+from mjassist.geometry import se2
+from mjassist.grasping.contact_model import ContactModel, LinkContacts
+from mjassist.grasping.demo import Demonstration, load_demo
+from mjassist.grasping.kde import MAX_SAMPLES, PoseKDE, curvature_bandwidth
+from mjassist.grasping.query import QueryDensity
 
 FUZZ = settings(
     max_examples=150,

@@ -9,13 +9,13 @@ import pytest
 from conftest import generated
 
 import mjassist as mja
-from mjassist.antipodal import antipodal_grasps
-from mjassist.closing import closing_contacts, cone_angles, enclosure_notch_m
-from mjassist.contact_model import ContactModel
-from mjassist.demo import load_demo
 from mjassist.errors import InvalidArgumentError
-from mjassist.generate import DEFAULT_FRICTION, generate_grasps
-from mjassist.grasps import (
+from mjassist.grasping.antipodal import antipodal_grasps
+from mjassist.grasping.closing import closing_contacts, cone_angles, enclosure_notch_m
+from mjassist.grasping.contact_model import ContactModel
+from mjassist.grasping.demo import load_demo
+from mjassist.grasping.generate import DEFAULT_FRICTION, generate_grasps
+from mjassist.grasping.grasps import (
     FINGERTIP_RADIUS_M,
     CollisionChecker,
     GraspCandidate,
@@ -24,9 +24,9 @@ from mjassist.grasps import (
     closing_axis,
     fingertip_centres,
 )
-from mjassist.objects import PropSpec, ShapeKind, box_outline, disc_outline
-from mjassist.select import DUPLICATE_ANGLE_RAD, DUPLICATE_DISTANCE_M
-from mjassist.truth import outline_features
+from mjassist.grasping.select import DUPLICATE_ANGLE_RAD, DUPLICATE_DISTANCE_M
+from mjassist.scene.objects import PropSpec, ShapeKind, box_outline, disc_outline
+from mjassist.scene.truth import outline_features
 
 
 @functools.cache

@@ -10,9 +10,9 @@ import numpy as np
 from conftest import generated
 
 import mjassist as mja
-from mjassist.contact_model import ContactModel
-from mjassist.generate import generate_grasps
-from mjassist.truth import graspable_objects
+from mjassist.grasping.contact_model import ContactModel
+from mjassist.grasping.generate import generate_grasps
+from mjassist.scene.truth import graspable_objects
 
 SEEDS = range(20)
 

@@ -1,4 +1,4 @@
-"""Behaviour of the planar gripper model (models/gripper.xml inside models/scene.xml)."""
+"""Behaviour of the planar gripper model (models/planar_gripper/gripper.xml inside its scene.xml)."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ BOX_DENSITY = 500.0  # kg/m^3
 
 
 def scene_spec() -> mujoco.MjSpec:
-    with as_file(files("mjassist.models") / "scene.xml") as path:
+    with as_file(files("mjassist.models") / "planar_gripper" / "scene.xml") as path:
         return mujoco.MjSpec.from_file(str(path))
 
 

@@ -9,7 +9,7 @@ from scipy import stats
 from scipy.special import i0e, i1e
 
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
-from mjassist.kde import PoseKDE, curvature_bandwidth
+from mjassist.grasping.kde import PoseKDE, curvature_bandwidth
 
 CENTRES = np.array([[0.01, -0.004, 0.3], [-0.006, 0.008, 2.9], [0.002, 0.0, -3.0]])
 WEIGHTS = np.array([0.5, 0.2, 0.3])
@@ -161,7 +161,7 @@ def test_chunking_does_not_change_the_result(monkeypatch: pytest.MonkeyPatch) ->
     kde = PoseKDE(random_poses(rng, 300, 0.05), rng.uniform(0.1, 1.0, 300))
     q = random_poses(rng, 250, 0.05)
     whole = {method: kde.log_density(q, method=method) for method in ("dense", "cutoff")}
-    monkeypatch.setattr("mjassist.kde.MAX_PAIRS", 1000)  # 3 queries per chunk
+    monkeypatch.setattr("mjassist.grasping.kde.MAX_PAIRS", 1000)  # 3 queries per chunk
     for method, expected in whole.items():
         np.testing.assert_allclose(kde.log_density(q, method=method), expected, rtol=1e-12, atol=1e-12)
 

@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mjassist.errors import InvalidArgumentError, NumericalError
-from mjassist.lqr import (
+from mjassist.assistance.lqr import (
     PAPER_SCHEDULE,
     CostSchedule,
     closed_form_gain,
@@ -14,6 +13,7 @@ from mjassist.lqr import (
     riccati_discrete,
     solve_gains,
 )
+from mjassist.errors import InvalidArgumentError, NumericalError
 
 SCHEDULES = [PAPER_SCHEDULE, CostSchedule(q_pos=2.0, r_vel=0.5, decay_per_s=0.5, terminal_pos=3.0)]
 

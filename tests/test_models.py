@@ -31,13 +31,17 @@ def model_file(name: str) -> Iterator[Path]:
 
 
 def model_names() -> list[str]:
+    """Complete models as paths under mjassist.models: one folder per model, as in menagerie."""
     names = []
-    for resource in files("mjassist.models").iterdir():
-        if not resource.name.endswith(".xml"):
+    for folder in files("mjassist.models").iterdir():
+        if not folder.is_dir() or folder.name in ("demos", "__pycache__"):
             continue
-        root = ET.fromstring(resource.read_text())
-        if root.tag == "mujoco" and root.find("worldbody") is not None:
-            names.append(resource.name)
+        for resource in folder.iterdir():
+            if not resource.name.endswith(".xml"):
+                continue
+            root = ET.fromstring(resource.read_text())
+            if root.tag == "mujoco" and root.find("worldbody") is not None:
+                names.append(f"{folder.name}/{resource.name}")
     return sorted(names)
 
 
@@ -51,7 +55,7 @@ def warnings_raised(data: mujoco.MjData) -> dict[str, int]:
 
 
 def test_the_shipped_models_are_found() -> None:
-    assert {"gripper.xml", "scene.xml"} <= set(model_names())
+    assert {"planar_gripper/gripper.xml", "planar_gripper/scene.xml"} <= set(model_names())
 
 
 @pytest.mark.parametrize("name", model_names())
@@ -75,7 +79,7 @@ def test_model_steps_under_random_controls_without_warnings(name: str) -> None:
 
 
 def test_gripper_interface_names_and_order() -> None:
-    model = load_model("gripper.xml")
+    model = load_model("planar_gripper/gripper.xml")
     assert model.nq == 5 and model.nu == 4
     joints = [model.joint(i).name for i in range(model.njnt)]
     assert joints == ["gripper_x", "gripper_z", "gripper_theta", "finger_left", "finger_right"]
@@ -92,7 +96,7 @@ def test_gripper_interface_names_and_order() -> None:
 
 
 def test_scene_has_floor_camera_scanners_and_home_key() -> None:
-    model = load_model("scene.xml")
+    model = load_model("planar_gripper/scene.xml")
     data = mujoco.MjData(model)
     floor = model.geom("floor")
     assert floor.type[0] == mujoco.mjtGeom.mjGEOM_PLANE and floor.group[0] == 1
@@ -119,7 +123,7 @@ def test_scene_has_floor_camera_scanners_and_home_key() -> None:
 
 def test_front_camera_sees_the_working_region() -> None:
     """Corners of x in [-0.35, 0.35], z in [0, 0.45] project inside a 4:3 frame (pinhole model)."""
-    model = load_model("scene.xml")
+    model = load_model("planar_gripper/scene.xml")
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     cam = model.camera("front")
@@ -137,7 +141,7 @@ def test_front_camera_sees_the_working_region() -> None:
 
 def test_scene_spec_accepts_added_planar_objects() -> None:
     """Scene code adds bodies to the loaded spec; MuJoCo 4 pads the short `home` key with qpos0."""
-    with model_file("scene.xml") as path:
+    with model_file("planar_gripper/scene.xml") as path:
         spec = mujoco.MjSpec.from_file(str(path))
     for i in range(3):
         body = spec.worldbody.add_body(name=f"box{i}", pos=[-0.2 + 0.2 * i, 0.0, 0.03])

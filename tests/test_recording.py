@@ -16,8 +16,8 @@ import rerun.chunk as rc
 from synthetic_log import synthetic_log
 
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
-from mjassist.recording import ARROW_S, TIMELINE, TrialRecording, record_trial, replay_object_poses
-from mjassist.render import gripper_outline
+from mjassist.viz.recording import ARROW_S, TIMELINE, TrialRecording, record_trial, replay_object_poses
+from mjassist.viz.render import gripper_outline
 
 H, W = 6, 8  # tiny synthetic frames
 

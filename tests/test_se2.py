@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mjassist import se2
+from mjassist.geometry import se2
 
 rng = np.random.default_rng(0)
 POSES = np.c_[rng.uniform(-1, 1, (50, 2)), rng.uniform(-np.pi, np.pi, 50)]

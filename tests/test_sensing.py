@@ -7,7 +7,7 @@ import pytest
 from conftest import generated
 
 import mjassist as mja
-from mjassist.features import DEFAULT_RADIUS_M
+from mjassist.perception.features import DEFAULT_RADIUS_M
 
 
 def segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:

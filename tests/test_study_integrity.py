@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from mjassist.errors import InvalidArgumentError, StudyFileError
-from mjassist.study import CONFIG_FILE, StudyConfig, read_rows, run_study
+from mjassist.experiment.study import CONFIG_FILE, StudyConfig, read_rows, run_study
 
 # Scripted operator on 4-object clutter: the cheapest study that still runs every stage.
 CONFIG = StudyConfig(participants=1, trials=2, modes=("manual", "bayes"), operator="scripted", n_objects=4)
@@ -127,7 +127,7 @@ def test_summary_is_strict_json_and_names_the_direction_of_differences(reference
 
 def test_results_files_are_replaced_atomically(reference, tmp_path, monkeypatch) -> None:
     """A failure while the report is written leaves the previous summary whole, and no temporary."""
-    import mjassist.study_report as report
+    import mjassist.experiment.report as report
 
     _copy(reference, tmp_path, (reference / "trials.csv").read_bytes())
     (tmp_path / "summary.json").write_text('{"old": true}')

@@ -17,10 +17,10 @@ import numpy as np
 import pytest
 
 import mjassist as mja
-from mjassist.assist import Mode
-from mjassist.operators import Observation
-from mjassist.teleop import NoDisplayError, _next_target, run_teleop
-from mjassist.teleop_trial import BINDINGS, KEY_TABLE, KEYMAP, Action, HeldKeys, TeleopTrial, keymap_text
+from mjassist.assistance.assist import Mode
+from mjassist.experiment.operators import Observation
+from mjassist.teleop.session import NoDisplayError, _next_target, run_teleop
+from mjassist.teleop.trial import BINDINGS, KEY_TABLE, KEYMAP, Action, HeldKeys, TeleopTrial, keymap_text
 
 
 @functools.cache

@@ -9,11 +9,7 @@ import pytest
 from conftest import generated
 
 import mjassist as mja
-from mjassist.errors import InvalidArgumentError, InvalidTypeError
-from mjassist.grasps import FINGERTIP_RADIUS_M, CollisionChecker, GraspCandidate, Method, approach_axis
-from mjassist.objects import PropSpec, ShapeKind, box_outline
-from mjassist.se2 import wrap_angle
-from mjassist.trajectory import (
+from mjassist.assistance.trajectory import (
     CONTROL_DT_S,
     DEFAULT_PREGRASP_M,
     REACH_SPEED_M_S,
@@ -22,6 +18,16 @@ from mjassist.trajectory import (
     TrajectoryBank,
     plan_trajectories,
 )
+from mjassist.errors import InvalidArgumentError, InvalidTypeError
+from mjassist.geometry.se2 import wrap_angle
+from mjassist.grasping.grasps import (
+    FINGERTIP_RADIUS_M,
+    CollisionChecker,
+    GraspCandidate,
+    Method,
+    approach_axis,
+)
+from mjassist.scene.objects import PropSpec, ShapeKind, box_outline
 
 STEP_M = REACH_SPEED_M_S * CONTROL_DT_S
 HOME = np.array([0.0, 0.3, 0.0])

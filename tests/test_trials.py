@@ -12,8 +12,8 @@ import pytest
 from synthetic_log import synthetic_log
 
 from mjassist.errors import InvalidArgumentError
-from mjassist.metrics import metrics
-from mjassist.operators import (
+from mjassist.experiment.metrics import metrics
+from mjassist.experiment.operators import (
     DIRECTIONS,
     KEYPAD_SPEED_M_S,
     GoalSwitchingOperator,
@@ -26,9 +26,9 @@ from mjassist.operators import (
     SimulatedParticipant,
     best_key,
 )
-from mjassist.study import COLUMNS, StudyConfig, read_rows, run_study
-from mjassist.trial import TrialSetup, run_trial
-from mjassist.trial_log import Event
+from mjassist.experiment.study import COLUMNS, StudyConfig, read_rows, run_study
+from mjassist.experiment.trial import TrialSetup, run_trial
+from mjassist.experiment.trial_log import Event
 
 
 @functools.cache

@@ -18,7 +18,7 @@ import pytest
 from conftest import USER_SCENE, generated, hexagon_vertices
 
 import mjassist as mja
-from mjassist.physics import NotSettledError, settle
+from mjassist.scene.physics import NotSettledError, settle
 
 SCENE = USER_SCENE.format(hexagon=hexagon_vertices())
 BLOCK_POS = 'pos="-0.15 0 0.04"'

@@ -1,4 +1,4 @@
-"""Physics verification of grasp candidates (mjassist.verify) against known truth.
+"""Physics verification of grasp candidates (mjassist.grasping.verify) against known truth.
 
 Candidates are built by hand from the objects' ground truth (pose and size), in small dedicated
 scenes whose outcome is clear from the geometry alone.
@@ -14,9 +14,9 @@ import pytest
 from conftest import generated
 
 import mjassist as mja
-from mjassist import grasps
-from mjassist.grasps import FINGERTIP_RADIUS_M, GraspCandidate, Method, Outcome
-from mjassist.verify import verify_grasp, verify_grasps
+from mjassist.grasping import grasps
+from mjassist.grasping.grasps import FINGERTIP_RADIUS_M, GraspCandidate, Method, Outcome
+from mjassist.grasping.verify import verify_grasp, verify_grasps
 
 LIFT_M = 0.05
 

@@ -15,8 +15,8 @@ from numpy.typing import NDArray
 from synthetic_log import synthetic_log
 
 import mjassist as mja
-from mjassist.trial_log import TrialLog
-from mjassist.video import TrialRenderer, render_trial, trial_frames
+from mjassist.experiment.trial_log import TrialLog
+from mjassist.viz.video import TrialRenderer, render_trial, trial_frames
 
 GOLDEN_DIR = Path(__file__).parent / "golden"
 # name: (step, width, height) of synthetic_log() from the default camera, with overlays.

@@ -22,10 +22,10 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 import mjassist as mja  # noqa: E402
-from mjassist.assist import Assistant, Mode  # noqa: E402
-from mjassist.grasps import GraspCandidate, Method  # noqa: E402
-from mjassist.lqr import PAPER_SCHEDULE, solve_gains  # noqa: E402
-from mjassist.trajectory import CONTROL_DT_S, TrajectoryBank  # noqa: E402
+from mjassist.assistance.assist import Assistant, Mode  # noqa: E402
+from mjassist.assistance.lqr import PAPER_SCHEDULE, solve_gains  # noqa: E402
+from mjassist.assistance.trajectory import CONTROL_DT_S, TrajectoryBank  # noqa: E402
+from mjassist.grasping.grasps import GraspCandidate, Method  # noqa: E402
 
 
 def synthetic_bank(m: int, t: int, rng: np.random.Generator) -> TrajectoryBank:

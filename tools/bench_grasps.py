@@ -2,7 +2,7 @@
 
 Prints one JSON object: per scene and method the candidates kept (all distinct after duplicate
 suppression), the fraction of graspable objects they cover (graspable: an exhaustive oracle on
-the true outlines finds a verified grasp, see mjassist.truth), the verified fraction of the top
+the true outlines finds a verified grasp, see mjassist.scene.truth), the verified fraction of the top
 10, the generation time without verification and the verification time per candidate; then
 medians and means, and mj_step of the same scenes as the reference. Runs on one core.
 
@@ -24,11 +24,11 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 import mjassist as mja  # noqa: E402
-from mjassist.antipodal import antipodal_grasps  # noqa: E402
-from mjassist.contact_model import ContactModel  # noqa: E402
-from mjassist.generate import generate_grasps  # noqa: E402
-from mjassist.truth import graspable_objects  # noqa: E402
-from mjassist.verify import verify_grasps  # noqa: E402
+from mjassist.grasping.antipodal import antipodal_grasps  # noqa: E402
+from mjassist.grasping.contact_model import ContactModel  # noqa: E402
+from mjassist.grasping.generate import generate_grasps  # noqa: E402
+from mjassist.grasping.verify import verify_grasps  # noqa: E402
+from mjassist.scene.truth import graspable_objects  # noqa: E402
 
 
 def step_ms(scene: mja.Scene) -> float:

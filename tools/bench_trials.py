@@ -21,10 +21,10 @@ import time
 import mujoco
 import numpy as np
 
-from mjassist.operators import KeyInput, ScriptedOperator
-from mjassist.study import StudyConfig, run_study
-from mjassist.trial import TrialSetup, run_trial
-from mjassist.video import trial_frames
+from mjassist.experiment.operators import KeyInput, ScriptedOperator
+from mjassist.experiment.study import StudyConfig, run_study
+from mjassist.experiment.trial import TrialSetup, run_trial
+from mjassist.viz.video import trial_frames
 
 
 class Dawdler(ScriptedOperator):

@@ -3,7 +3,7 @@
     python tools/record_demo.py [--out models/demos/pinch.npz]
 
 Run it after changing the gripper, the props' materials or the recording procedure
-(mjassist.demo.record_pinch); commit the new file with the change.
+(mjassist.grasping.demo.record_pinch); commit the new file with the change.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import json
 import logging
 from pathlib import Path
 
-from mjassist.demo import record_pinch
+from mjassist.grasping.demo import record_pinch
 
 DEFAULT_OUT = Path(__file__).resolve().parents[1] / "models" / "demos" / "pinch.npz"
 

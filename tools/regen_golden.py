@@ -28,7 +28,7 @@ sys.path.insert(0, str(TESTS))
 
 from test_video import GOLDEN, GOLDEN_DIR, golden_frame, rms  # noqa: E402
 
-from mjassist.render import save_png  # noqa: E402
+from mjassist.viz.render import save_png  # noqa: E402
 
 log = logging.getLogger("regen_golden")
 

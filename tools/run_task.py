@@ -23,7 +23,7 @@ import numpy as np
 
 import mjassist.tasks as tasks
 from mjassist.errors import InvalidArgumentError, MjassistError
-from mjassist.video import Mp4Writer
+from mjassist.viz.video import Mp4Writer
 
 log = logging.getLogger("run_task")
 

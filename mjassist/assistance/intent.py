@@ -1,0 +1,295 @@
+"""Which candidate does the user mean? Intention detection over a bank of reach trajectories.
+
+Every control step the state is predicted one step ahead from the user's input,
+phi = x + B u dt; each trajectory's phase is its waypoint nearest phi (searched in a window
+around the last phase: the user sets the pace, not the clock); its cost is
+x_hat^T Q x_hat + u_hat^T R u_hat with x_hat = phi - x_g(phase), u_hat = u - u_g(phase).
+
+- ``paper``: the rule as written: Q, R discounted by each candidate's own e^-tau and an
+  undiscounted theta term; greedy argmin. (As the theta term confirms whatever is selected and the
+  discount favours far candidates near the goal, it is kept for comparison, not for use.)
+- ``greedy``: the corrected rule: no theta term, no discount; argmin.
+- ``bayes``: beyond the paper, a belief over candidates with a MaxEnt likelihood exp(-beta cost)
+  of the same corrected costs (Javdani et al., shared autonomy via hindsight optimisation), capped
+  below certainty, relaxing toward uniform while the user is idle, with hysteresis on selection.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import StrEnum
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mjassist.assistance.trajectory import TrajectoryBank
+from mjassist.checks import brief as _brief
+from mjassist.checks import real as _real
+from mjassist.errors import InvalidArgumentError, InvalidTypeError
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+PHASE_WINDOW = 4  # waypoints searched either side of the last phase (the user moves ~1 per step)
+IDLE_SPEED_M_S = 1e-3
+# Bounds on what the estimator and the assistant take in, far beyond any gripper and keypad, that
+# keep squared distances and costs finite: |x|, |z| of a pose (m) and each velocity component (m/s).
+MAX_ABS_POSITION_M = 1e3
+MAX_ABS_SPEED_M_S = 1e3
+MAX_COST_WEIGHT = 1e6  # SelectionCost weights (q_pos, r_vel, theta_weight) are in [0, 1e6]
+_FLOAT64 = np.dtype(np.float64)
+
+
+def _real_array(value: ArrayLike, name: str, shape: tuple[int, ...], want: str) -> FloatArray:
+    if type(value) is np.ndarray and value.dtype is _FLOAT64 and value.shape == shape:
+        return value  # the common case, every control step
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError) as err:  # ragged nesting
+        raise InvalidTypeError(f"{name} must be {want}; got {_brief(value)}") from err
+    if arr.dtype.kind not in "iuf":
+        raise InvalidTypeError(f"{name} must be {want}; got {arr.dtype} {_brief(value)}")
+    if arr.shape != shape:
+        raise InvalidArgumentError(f"{name} must be {want}; got shape {arr.shape}: {_brief(value)}")
+    return arr.astype(np.float64, copy=False)
+
+
+def checked_pose(pose: ArrayLike, name: str = "pose") -> FloatArray:
+    """``pose`` as a (3,) float array (x, z, theta): finite, |x|, |z| <= MAX_ABS_POSITION_M.
+    InvalidTypeError unless it holds real numbers, InvalidArgumentError for a bad shape or value."""
+    arr = _real_array(pose, name, (3,), "3 finite numbers (x, z, theta)")
+    x, z, theta = float(arr[0]), float(arr[1]), float(arr[2])
+    if not (math.isfinite(x) and math.isfinite(z) and math.isfinite(theta)):
+        raise InvalidArgumentError(f"{name} must be 3 finite numbers (x, z, theta); got {_brief(pose)}")
+    if abs(x) > MAX_ABS_POSITION_M or abs(z) > MAX_ABS_POSITION_M:
+        raise InvalidArgumentError(
+            f"{name} must be 3 finite numbers (x, z, theta) with |x|, |z| <= {MAX_ABS_POSITION_M:g} m; "
+            f"got {_brief(pose)}"
+        )
+    return arr
+
+
+def checked_velocity(velocity: ArrayLike, name: str = "user velocity") -> FloatArray:
+    """``velocity`` as a (2,) float array (m/s), finite, each component within MAX_ABS_SPEED_M_S."""
+    arr = _real_array(velocity, name, (2,), "2 finite numbers (m/s)")
+    vx, vz = float(arr[0]), float(arr[1])
+    if not (math.isfinite(vx) and math.isfinite(vz)):
+        raise InvalidArgumentError(f"{name} must be 2 finite numbers (m/s); got {_brief(velocity)}")
+    if abs(vx) > MAX_ABS_SPEED_M_S or abs(vz) > MAX_ABS_SPEED_M_S:
+        raise InvalidArgumentError(
+            f"{name} must be 2 finite numbers (m/s) within +-{MAX_ABS_SPEED_M_S:g}; got {_brief(velocity)}"
+        )
+    return arr
+
+
+class IntentMode(StrEnum):
+    PAPER = "paper"
+    GREEDY = "greedy"
+    BAYES = "bayes"
+
+
+@dataclass(frozen=True)
+class SelectionCost:
+    """Weights of the selection cost: position ``q_pos`` (1/m^2), velocity ``r_vel`` (s^2/m^2),
+    ``theta_weight`` (1/rad^2), and whether both are discounted by e^(-decay tau)."""
+
+    q_pos: float = 1.0
+    r_vel: float = 1.0
+    theta_weight: float = 0.0
+    discount: bool = False
+    decay_per_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("q_pos", "r_vel", "theta_weight"):
+            object.__setattr__(self, name, _real(name, getattr(self, name), 0.0, MAX_COST_WEIGHT))
+        object.__setattr__(self, "decay_per_s", _real("decay_per_s", self.decay_per_s, 0.0, math.inf))
+        if not isinstance(self.discount, bool | np.bool_):
+            raise InvalidTypeError(f"discount must be a bool; got {_brief(self.discount)}")
+        object.__setattr__(self, "discount", bool(self.discount))
+
+
+PAPER_COST = SelectionCost(theta_weight=1.0, discount=True)
+# Q = R = I in SI units: 1 cm of position error weighs like 1 cm/s of velocity error, so the
+# user's direction dominates. A heavier position weight confirms whatever is selected, as the
+# paper's theta term does: the assistance pulls the hand onto the selected path.
+CORRECTED_COST = SelectionCost()
+
+
+@dataclass(frozen=True)
+class IntentEstimate:
+    """One step's estimate over m candidates: ``costs`` (m,), ``belief`` (m,) (one-hot of the
+    selection for the greedy modes), ``selected`` (-1 for none), ``phase`` (m,) waypoint index,
+    ``steps_to_go`` (m,), ``distance_m`` (m,) from the prediction to each phase waypoint and
+    ``offset`` (m,) that displacement itself, prediction minus waypoint, as x + i z (m)."""
+
+    costs: FloatArray
+    belief: FloatArray
+    selected: int
+    phase: IntArray
+    steps_to_go: IntArray
+    distance_m: FloatArray
+    offset: NDArray[np.complex128]
+
+
+class IntentEstimator:
+    """Stateful estimator over one ``TrajectoryBank``; call ``reset`` at the start of a reach."""
+
+    def __init__(
+        self,
+        bank: TrajectoryBank,
+        mode: IntentMode | str = IntentMode.GREEDY,
+        *,
+        cost: SelectionCost | None = None,
+        beta: float = 400.0,
+        cap: float = 0.99,
+        idle_relax: float = 0.02,
+        hysteresis: float = 0.2,
+    ) -> None:
+        try:
+            self.mode = IntentMode(mode)
+        except ValueError:
+            raise InvalidArgumentError(
+                f"unknown intent mode {_brief(mode)}; choose one of {[m.value for m in IntentMode]}"
+            ) from None
+        if not isinstance(bank, TrajectoryBank):
+            raise InvalidTypeError(f"bank must be a TrajectoryBank; got {type(bank).__name__}")
+        check_options(cost=cost, beta=beta, cap=cap, idle_relax=idle_relax, hysteresis=hysteresis)
+        self.bank = bank
+        self.cost = (
+            cost if cost is not None else (PAPER_COST if self.mode is IntentMode.PAPER else CORRECTED_COST)
+        )
+        self.beta, self.cap, self.idle_relax, self.hysteresis = beta, cap, idle_relax, hysteresis
+        m = len(bank)
+        self._rows = np.arange(m)
+        self._xz = np.ascontiguousarray(bank.states[..., :2])
+        self._last = np.maximum(bank.lengths - 1, 0)
+        self._offsets = np.arange(-PHASE_WINDOW, PHASE_WINDOW + 1)
+        t = bank.states.shape[1]
+        self._base = self._rows * t
+        self._theta = bank.states[..., 2].ravel().copy()
+        # Positions and velocities as complex x + i z, padded by PAD copies of each end (the bank
+        # already repeats a trajectory's last waypoint after its end), flattened: a window around
+        # the phase is then one gather with no clipping, and this runs every control step.
+        pad = PHASE_WINDOW + 1
+        xz = bank.states[..., 0] + 1j * bank.states[..., 1]
+        uv = bank.velocities[..., 0] + 1j * bank.velocities[..., 1]
+        self._p = np.pad(xz, ((0, 0), (pad, pad)), mode="edge").ravel()
+        self._v = np.pad(uv, ((0, 0), (pad, pad)), mode="edge").ravel()
+        start = self._rows * (t + 2 * pad) + pad  # flat index of each trajectory's waypoint 0
+        self._window = start[:, None] + self._offsets  # (m, 2W + 1) around phase 0
+        self._corner = start[:, None] + np.array([-1, 0, 1])
+        self._one_hot = np.eye(m)
+        self._one_hot.setflags(write=False)
+        self.phase = np.zeros(m, np.int64)
+        self.belief = np.full(m, 1.0 / m) if m else np.zeros(0)
+        self.selected = -1
+
+    def reset(self, pose: ArrayLike) -> None:
+        """Full search of every waypoint for the phases; uniform belief; nothing selected.
+        ``pose`` (3,) as ``checked_pose`` takes it."""
+        pose = checked_pose(pose)
+        m = len(self.bank)
+        self.selected = -1
+        self.belief = np.full(m, 1.0 / m) if m else np.zeros(0)
+        if m:
+            d2 = np.sum((self._xz - pose[:2]) ** 2, axis=-1)
+            d2[~self.bank.valid] = np.inf
+            self.phase = np.argmin(d2, axis=1)
+
+    def update(self, pose: ArrayLike, user_velocity: ArrayLike) -> IntentEstimate:
+        """Advance one control step from gripper ``pose`` (3,) and the user's (2,) m/s (as
+        ``checked_pose`` and ``checked_velocity`` take them)."""
+        pose = checked_pose(pose)
+        user_velocity = checked_velocity(user_velocity)
+        bank = self.bank
+        if len(bank) == 0:
+            empty = np.zeros(0)
+            none = np.zeros(0, np.int64)
+            return IntentEstimate(empty, empty, -1, none, none, empty, np.zeros(0, np.complex128))
+        predicted = complex(pose[0] + user_velocity[0] * bank.dt_s, pose[1] + user_velocity[1] * bank.dt_s)
+        d = self._p[self._window + self.phase[:, None]] - predicted
+        d2 = np.square(d.real) + np.square(d.imag)
+        best = d2.argmin(axis=1)
+        dist2 = d2[self._rows, best]
+        # Ties with the padding before waypoint 0 resolve to the padding: clip to 0 (the padding
+        # after the end ties with the real end, which argmin finds first).
+        self.phase = np.maximum(self.phase + self._offsets[best], 0)
+        # A user turns a corner (onto the approach) a step early or late: compare the input with
+        # the trajectory's velocity at the phase and its two neighbours and keep the closest.
+        dv = self._v[self._corner + self.phase[:, None]] - complex(user_velocity[0], user_velocity[1])
+        vel2 = np.square(dv.real) + np.square(dv.imag)
+        steps = self._last - self.phase
+        c = self.cost
+        pos = c.q_pos * dist2
+        vel = c.r_vel * vel2.min(axis=1)
+        if c.discount:
+            scale = np.exp(-c.decay_per_s * steps * bank.dt_s)
+            pos, vel = pos * scale, vel * scale
+        costs = pos + vel
+        if c.theta_weight:
+            dtheta = np.angle(np.exp(1j * (pose[2] - self._theta[self.phase + self._base])))
+            costs = costs + c.theta_weight * dtheta * dtheta
+        if self.mode is IntentMode.BAYES:
+            self._update_belief(costs, float(np.hypot(*user_velocity)) < IDLE_SPEED_M_S)
+        else:
+            self.selected = int(costs.argmin())
+            self.belief = self._one_hot[self.selected]  # read-only rows: no copy per step
+        offset = -d[self._rows, best]
+        return IntentEstimate(costs, self.belief, self.selected, self.phase, steps, np.sqrt(dist2), offset)
+
+    def select(self, k: int) -> None:
+        """Override the selection (the assistant does when the hand rests on candidate k's grasp)."""
+        if isinstance(k, bool | np.bool_) or not isinstance(k, int | np.integer):
+            raise InvalidTypeError(f"candidate must be an int index; got {_brief(k)}")
+        if not 0 <= k < len(self.bank):
+            raise InvalidArgumentError(f"candidate {k} is not in the bank of {len(self.bank)}")
+        self.selected = int(k)
+        if self.mode is not IntentMode.BAYES:
+            self.belief = self._one_hot[k]
+
+    def _update_belief(self, costs: FloatArray, idle: bool) -> None:
+        m = len(costs)
+        if idle:  # no evidence: drift back toward not knowing
+            b = (1.0 - self.idle_relax) * self.belief + self.idle_relax / m
+        else:
+            logb = np.log(np.maximum(self.belief, 1e-300)) - self.beta * (costs - costs.min())
+            b = np.exp(logb - logb.max())
+        self.belief = _cap(b / b.sum(), self.cap) if m > 1 else np.ones(1)
+        self.belief.setflags(write=False)  # handed out in estimates without a copy
+        top = int(np.argmax(self.belief))
+        s = self.selected
+        if s < 0 or (top != s and self.belief[top] > self.belief[s] + self.hysteresis):
+            self.selected = top
+
+
+def check_options(
+    *,
+    cost: SelectionCost | None = None,
+    beta: float = 400.0,
+    cap: float = 0.99,
+    idle_relax: float = 0.02,
+    hysteresis: float = 0.2,
+) -> None:
+    """Check ``IntentEstimator``'s options (the assistant checks them in every mode): ``cost`` a
+    SelectionCost or None, ``beta`` finite >= 0, ``cap``, ``idle_relax``, ``hysteresis`` in [0, 1]."""
+    if cost is not None and not isinstance(cost, SelectionCost):
+        raise InvalidTypeError(f"cost must be a SelectionCost or None; got {type(cost).__name__}")
+    for name, v, lo, hi in (
+        ("beta", beta, 0.0, math.inf),
+        ("cap", cap, 0.0, 1.0),
+        ("idle_relax", idle_relax, 0.0, 1.0),
+        ("hysteresis", hysteresis, 0.0, 1.0),
+    ):
+        _real(name, v, lo, hi)
+
+
+def _cap(b: FloatArray, cap: float) -> FloatArray:
+    """Clip the largest belief at ``cap`` and give the excess to the others pro rata."""
+    i = int(np.argmax(b))
+    if b[i] <= cap:
+        return b
+    rest = 1.0 - b[i]
+    out = b * ((1.0 - cap) / rest) if rest > 0 else np.full_like(b, (1.0 - cap) / (len(b) - 1))
+    out[i] = cap
+    return out

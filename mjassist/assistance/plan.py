@@ -1,0 +1,93 @@
+"""Everything the assistant needs for one reach, planned at once: the trajectory bank to every
+candidate grasp and the LTV-LQR gain table the whole bank shares."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from mjassist.assistance.assist import Assistant, Mode
+from mjassist.assistance.lqr import PAPER_SCHEDULE, CostSchedule, GainTable, solve_gains
+from mjassist.assistance.trajectory import (
+    CONTROL_DT_S,
+    REACH_SPEED_M_S,
+    Rejection,
+    TrajectoryBank,
+    plan_trajectories,
+)
+from mjassist.grasping.contact_model import ContactModel
+from mjassist.grasping.generate import DEFAULT_SAMPLES, generate_grasps
+from mjassist.grasping.grasps import GraspCandidate
+from mjassist.grasping.select import DEFAULT_MAX_CANDIDATES
+from mjassist.perception.features import SurfaceFeatures, scan
+from mjassist.scene.scene import Scene
+
+
+@dataclass(frozen=True)
+class AssistancePlan:
+    """``bank`` of reach trajectories, their shared ``gains``, and the candidates left out
+    (``rejections``: no collision-free trajectory)."""
+
+    bank: TrajectoryBank
+    gains: GainTable
+    rejections: tuple[Rejection, ...]
+
+    def assistant(self, mode: Mode | str = Mode.GREEDY, **options: Any) -> Assistant:
+        """An ``Assistant`` on this plan (options as ``Assistant``)."""
+        return Assistant(self.bank, mode, gains=self.gains, **options)
+
+    @property
+    def objects(self) -> list[int]:
+        """Ids of the objects with at least one planned grasp, ascending."""
+        return sorted({g.object_id for g in self.bank.grasps} - {-1})
+
+    def best_candidate_of(self, object_id: int) -> int:
+        """Index in the bank of the best-ranked candidate on ``object_id`` (-1 if none)."""
+        return next((k for k, g in enumerate(self.bank.grasps) if g.object_id == object_id), -1)
+
+
+def plan_assistance(
+    scene: Scene,
+    grasps: Sequence[GraspCandidate],
+    *,
+    schedule: CostSchedule = PAPER_SCHEDULE,
+    start_pose: np.ndarray | None = None,
+    start_aperture_m: float | None = None,
+    speed_m_s: float = REACH_SPEED_M_S,
+    dt_s: float = CONTROL_DT_S,
+) -> AssistancePlan:
+    """Trajectories from the gripper's pose (default: the scene's settled state) to every grasp
+    and the gains for ``schedule`` (the paper's by default), for the longest of them."""
+    bank, rejections = plan_trajectories(
+        scene,
+        grasps,
+        start_pose=start_pose,
+        start_aperture_m=start_aperture_m,
+        speed_m_s=speed_m_s,
+        dt_s=dt_s,
+    )
+    gains = solve_gains(schedule, dt_s, bank.states.shape[1])
+    return AssistancePlan(bank, gains, rejections)
+
+
+def sense_and_plan(
+    scene: Scene,
+    contact: ContactModel,
+    *,
+    seed: int,
+    verify: bool = True,
+    n_samples: int = DEFAULT_SAMPLES,
+    max_candidates: int = DEFAULT_MAX_CANDIDATES,
+    dt_s: float = CONTROL_DT_S,
+) -> tuple[SurfaceFeatures, AssistancePlan]:
+    """Scan ``scene``, generate grasps from ``contact`` (with ``verify``, keep only those that
+    held in physics) and plan the assistance to them: what a trial and a task episode start from."""
+    features = scan(scene)
+    grasps = generate_grasps(
+        scene, features, contact, seed=seed, n_samples=n_samples, max_candidates=max_candidates, verify=verify
+    )
+    usable = [g for g in grasps if not verify or (g.verification is not None and g.verification.ok)]
+    return features, plan_assistance(scene, usable, dt_s=dt_s)

@@ -1,0 +1,397 @@
+"""The paper's experiment with simulated operators: participants x trials x modes, paired.
+
+Trial i of participant p uses the same scene, target and intended grasp in every mode, and the
+operator's random stream is seeded by (seed, p, i), so modes are compared on equal terms. Rows
+are appended to ``trials.csv`` as each (participant, trial) block ends; ``resume`` skips the
+rows already there; ``workers`` > 1 runs blocks in processes with identical rows.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import functools
+import hashlib
+import json
+import logging
+import os
+import sys
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+
+from mjassist.errors import InvalidArgumentError, InvalidTypeError, StudyFileError
+from mjassist.experiment.metrics import metrics
+from mjassist.experiment.operators import (
+    GoalSwitchingOperator,
+    LaggyPilot,
+    NoisyPilot,
+    Operator,
+    ParticipantParams,
+    ScriptedOperator,
+    SimulatedParticipant,
+)
+from mjassist.experiment.trial import TrialSetup, run_trial
+from mjassist.names import DEFAULT_MODES, MAX_OBJECTS, MODES, OPERATORS, Mode
+from mjassist.provenance import differences, versions
+
+log = logging.getLogger(__name__)
+
+__all__ = ["COLUMNS", "DEFAULT_MODES", "OPERATORS", "StudyConfig", "read_rows", "run_block", "run_study"]
+
+CONFIG_FILE = "study.json"
+CONFIG_FORMAT = "mjassist-study"
+MAX_PARTICIPANTS = 1000
+MAX_TRIALS = 1000  # scene seeds are 1000 * participant + trial: more would repeat scenes
+MAX_TIMEOUT_S = 3600.0
+# Versions that move a seeded study's rows; the platform string (kernel build) does not.
+RESULT_VERSIONS = ("mjassist", "mujoco", "dm-control", "numpy", "scipy", "python")
+KEY_COLUMNS = ["participant", "trial", "mode"]
+COLUMNS = [
+    *KEY_COLUMNS,
+    "operator",
+    "scene_seed",
+    "target_object",
+    "intended",
+    "success",
+    "outcome",
+    "position_error_mm",
+    "orientation_error_deg",
+    "execution_time_s",
+    "key_presses",
+    "intent_switches",
+    "time_to_correct_intent_s",
+    "correct_intent_fraction",
+]
+
+
+def _int_field(name: str, value: object, lo: int, hi: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise InvalidTypeError(f"{name} must be an integer; got {value!r}")
+    if not lo <= int(value) <= hi:
+        raise InvalidArgumentError(f"{name} must be between {lo} and {hi}; got {value}")
+    return int(value)
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """What a study is: ``participants`` x ``trials`` in each of ``modes``, by ``operator``, on
+    ``n_objects``-object clutter from ``seed`` (or every trial on the MJCF ``scene_file``), each
+    trial given up after ``timeout_s`` seconds."""
+
+    participants: int = 4
+    trials: int = 10
+    modes: tuple[str, ...] = DEFAULT_MODES
+    operator: str = "participant"
+    n_objects: int = 8
+    seed: int = 0
+    timeout_s: float = 20.0
+    scene_file: str | None = None
+    scene_sha256: str | None = None
+
+    def __post_init__(self) -> None:
+        _int_field("participants", self.participants, 1, MAX_PARTICIPANTS)
+        _int_field("trials", self.trials, 1, MAX_TRIALS)
+        _int_field("n_objects", self.n_objects, 1, MAX_OBJECTS)
+        _int_field("seed", self.seed, 0, 2**31 - 1)
+        if isinstance(self.modes, str) or not isinstance(self.modes, tuple | list):
+            raise InvalidTypeError(f"modes must be a tuple of mode names; got {self.modes!r}")
+        object.__setattr__(self, "modes", tuple(self.modes))
+        bad = [m for m in self.modes if m not in MODES]
+        if bad or not self.modes or len(set(self.modes)) != len(self.modes):
+            raise InvalidArgumentError(
+                f"modes must be distinct choices of {list(MODES)}; got {list(self.modes)}"
+            )
+        if self.operator not in OPERATORS:
+            raise InvalidArgumentError(f"unknown operator {self.operator!r}; choose one of {list(OPERATORS)}")
+        t = self.timeout_s
+        if isinstance(t, bool) or not isinstance(t, int | float) or not 0 < t <= MAX_TIMEOUT_S:
+            raise InvalidArgumentError(f"timeout_s must be in (0, {MAX_TIMEOUT_S:g}] seconds; got {t!r}")
+        if self.scene_file is not None:
+            path = Path(self.scene_file)
+            if not path.is_file():
+                raise InvalidArgumentError(f"scene file {path} is not a file; give an MJCF .xml")
+            if self.scene_sha256 is None:
+                object.__setattr__(self, "scene_sha256", _sha256(path))
+
+    def scene_seed(self, participant: int, trial: int) -> int:
+        return 1_000_000 * self.seed + 1000 * participant + trial
+
+    def as_dict(self) -> dict[str, object]:
+        d = dataclasses.asdict(self)
+        d["modes"] = list(self.modes)
+        return d
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def make_operator(
+    name: str, setup: TrialSetup, mode: str, params: ParticipantParams, rng: np.random.Generator
+) -> Operator:
+    """An operator by name (``OPERATORS``) for one trial; manual mode turns and closes itself."""
+    manual = mode == Mode.MANUAL.value
+    if name == "participant":
+        return SimulatedParticipant(params, rng, manual=manual)
+    if name == "scripted":
+        return ScriptedOperator()
+    if name == "noisy":
+        return NoisyPilot(SimulatedParticipant(params, rng, manual=manual), rng)
+    if name == "laggy":
+        return LaggyPilot(SimulatedParticipant(params, rng, manual=manual), rng)
+    if name == "switching":
+        others = [k for k, g in enumerate(setup.plan.bank.grasps) if g.object_id != setup.target_object]
+        second = setup.plan.bank.grasps[others[0]].pose if others else setup.intended_pose
+        return GoalSwitchingOperator(
+            SimulatedParticipant(params, rng, manual=manual), second, switch_at_s=1.0
+        )
+    raise InvalidArgumentError(f"unknown operator {name!r}; choose one of {list(OPERATORS)}")
+
+
+@functools.lru_cache(maxsize=2)
+def _planned_scene(path: str, sha256: str, seed: int) -> TrialSetup:
+    """A user scene, sensed and planned once per process (the file's hash keys the cache)."""
+    from mjassist.scene.scene import Scene
+
+    del sha256  # part of the cache key only: an edited file is planned again
+    return TrialSetup.prepare(seed, scene=Scene.from_mjcf(path))
+
+
+def setup_for(config: StudyConfig, participant: int, trial: int) -> TrialSetup:
+    """The setup every mode of one (participant, trial) shares."""
+    seed = config.scene_seed(participant, trial)
+    if config.scene_file is None:
+        return TrialSetup.prepare(seed, config.n_objects)
+    base = _planned_scene(config.scene_file, str(config.scene_sha256), config.seed)
+    return TrialSetup.from_plan(base.scene, base.features, base.plan, seed)
+
+
+def run_block(
+    config: StudyConfig, participant: int, trial: int, modes: Sequence[str]
+) -> list[dict[str, object]]:
+    """Rows of one (participant, trial) in the given modes, on one shared setup."""
+    params = ParticipantParams.draw(np.random.default_rng([config.seed, participant]))
+    setup = setup_for(config, participant, trial)
+    rows = []
+    for mode in modes:
+        rng = np.random.default_rng([config.seed, participant, trial])
+        operator = make_operator(config.operator, setup, mode, params, rng)
+        m = metrics(run_trial(setup, mode, operator, timeout_s=config.timeout_s))
+        rows.append(
+            {
+                "participant": participant,
+                "trial": trial,
+                "mode": mode,
+                "operator": operator.name,
+                "scene_seed": setup.seed,
+                "target_object": setup.target_object,
+                "intended": setup.intended,
+                **m.as_dict(),
+            }
+        )
+    return rows
+
+
+def _block(args: tuple[StudyConfig, int, int, tuple[str, ...]]) -> list[dict[str, object]]:
+    return run_block(*args)
+
+
+# -- the files on disk ------------------------------------------------------------------------
+
+
+def _check_row(path: Path, line_no: int, row: list[str], config: StudyConfig | None) -> None:
+    if len(row) != len(COLUMNS):
+        raise StudyFileError(
+            f"{path} line {line_no} has {len(row)} fields, not {len(COLUMNS)}; the file is corrupt "
+            "(restore it, or start the study again in another --out)"
+        )
+    values = dict(zip(COLUMNS, row, strict=True))
+    try:
+        p, i = int(values["participant"]), int(values["trial"])
+    except ValueError:
+        raise StudyFileError(
+            f"{path} line {line_no}: participant/trial are not integers: {row[:2]}"
+        ) from None
+    if values["success"] not in ("True", "False"):
+        raise StudyFileError(f"{path} line {line_no}: success is {values['success']!r}, not True/False")
+    if config is not None and not (
+        0 <= p < config.participants and 0 <= i < config.trials and values["mode"] in config.modes
+    ):
+        raise StudyFileError(
+            f"{path} line {line_no}: ({p}, {i}, {values['mode']!r}) is not a trial of this study's config"
+        )
+
+
+def read_rows(path: Path, config: StudyConfig | None = None) -> list[dict[str, str]]:
+    """The rows of a trials.csv (none if it does not exist). A header or row that does not parse
+    raises StudyFileError; an unterminated last line is ignored here (``repair`` cuts it)."""
+    if not path.is_file():
+        return []
+    with path.open(newline="") as f:
+        text = f.read()
+    lines = text.splitlines(keepends=True)
+    if lines and not lines[-1].endswith("\n"):
+        lines = lines[:-1]  # a partial last row
+    if not lines:
+        raise StudyFileError(f"{path} has no complete header line; it is not a trials.csv of a study")
+    records = list(csv.reader(lines))
+    if records[0] != COLUMNS:
+        raise StudyFileError(
+            f"{path} header is {records[0]}, not the columns of a trials.csv; restore it or use another --out"
+        )
+    rows = []
+    seen = set()
+    for n, rec in enumerate(records[1:], start=2):
+        _check_row(path, n, rec, config)
+        row = dict(zip(COLUMNS, rec, strict=True))
+        key = (row["participant"], row["trial"], row["mode"])
+        if key in seen:
+            raise StudyFileError(f"{path} line {n}: trial {key} appears twice")
+        seen.add(key)
+        rows.append(row)
+    return rows
+
+
+def repair(path: Path) -> int:
+    """Cut an unterminated last line (power loss, disk full) back to the last complete row;
+    returns the bytes removed (0 if the file ended cleanly)."""
+    data = path.read_bytes()
+    if not data or data.endswith(b"\n"):
+        return 0
+    keep = data.rfind(b"\n") + 1
+    if keep == 0:
+        raise StudyFileError(f"{path} has no complete header line; it is not a trials.csv of a study")
+    with path.open("r+b") as f:
+        f.truncate(keep)
+        f.flush()
+        os.fsync(f.fileno())
+    return len(data) - keep
+
+
+def _config_record(config: StudyConfig) -> dict[str, object]:
+    return {"format": CONFIG_FORMAT, "config": config.as_dict(), "versions": versions()}
+
+
+def check_resume(config: StudyConfig, out: Path) -> None:
+    """Refuse to continue a study in ``out`` whose configuration or versions differ from these,
+    naming every differing field."""
+    path = out / CONFIG_FILE
+    if not path.is_file():
+        raise StudyFileError(
+            f"{out / 'trials.csv'} has no {CONFIG_FILE} beside it, so it cannot be checked; "
+            "start the study again in another --out"
+        )
+    try:
+        record = json.loads(path.read_text())
+        if record.get("format") != CONFIG_FORMAT:
+            raise ValueError(f"format {record.get('format')!r}")
+        stored, stored_versions = dict(record["config"]), dict(record["versions"])
+    except (ValueError, KeyError, TypeError, AttributeError) as err:
+        raise StudyFileError(f"{path} is not a study configuration ({err}); restore it") from None
+    mine = config.as_dict()
+    changed = {
+        k: (stored.get(k), mine.get(k))
+        for k in sorted(set(stored) | set(mine))
+        if stored.get(k) != mine.get(k)
+    }
+    if changed:
+        listed = "; ".join(f"{k}: {a!r} in the study, {b!r} now" for k, (a, b) in changed.items())
+        raise StudyFileError(
+            f"--resume with a different configuration ({listed}); use the study's or another --out"
+        )
+    moved = {k: v for k, v in differences(stored_versions, versions()).items() if k in RESULT_VERSIONS}
+    if moved:
+        listed = "; ".join(f"{k} {a} in the study, {b} now" for k, (a, b) in moved.items())
+        raise StudyFileError(
+            f"--resume with other versions ({listed}): rows would mix results; "
+            "reinstall those or use another --out"
+        )
+
+
+def _write_config(config: StudyConfig, out: Path) -> None:
+    from mjassist.outputs import write_json
+
+    write_json(out / CONFIG_FILE, _config_record(config))
+
+
+def run_study(
+    config: StudyConfig, out: str | Path, *, workers: int = 1, resume: bool = False, progress: bool = True
+) -> dict[str, object]:
+    """Run (or continue) the study into ``out``; returns the summary (also ``summary.json``).
+
+    ``out`` gets ``study.json`` (the config and versions) before any trial runs; ``resume``
+    refuses a study whose config or versions differ, cuts a partial last row and appends the
+    missing trials. Every block's rows are flushed and fsynced as they are written."""
+    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= max_workers():
+        raise InvalidArgumentError(f"workers must be between 1 and {max_workers()}; got {workers!r}")
+    out = Path(out)
+    path = out / "trials.csv"
+    if path.exists() and not resume:
+        raise InvalidArgumentError(
+            f"{path} exists: pass resume=True (--resume) to continue it, or another --out"
+        )
+    if path.exists():
+        check_resume(config, out)
+        read_rows(path, config)  # a corrupt file is refused before anything is appended
+        cut = repair(path)
+        if cut:
+            log.warning("%s: cut a partial last row (%d bytes) left by an interrupted run", path, cut)
+    else:
+        out.mkdir(parents=True, exist_ok=True)
+        _write_config(config, out)
+    done = {(int(r["participant"]), int(r["trial"]), r["mode"]) for r in read_rows(path, config)}
+    todo = []
+    for p in range(config.participants):
+        for i in range(config.trials):
+            missing = tuple(m for m in config.modes if (p, i, m) not in done)
+            if missing:
+                todo.append((config, p, i, missing))
+    total = config.participants * config.trials * len(config.modes)
+    finished = len(done)
+    new_file = not path.exists()
+    with path.open("a", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=COLUMNS)
+        if new_file:
+            writer.writeheader()
+            _sync(f)
+        for rows in _blocks(todo, workers):
+            writer.writerows(rows)
+            _sync(f)  # an interrupted study keeps every finished block
+            finished += len(rows)
+            if progress:
+                _progress(finished, total)
+    if progress:
+        sys.stderr.write("\n")
+    from mjassist.experiment.report import write_report
+
+    return write_report(config, read_rows(path, config), out)
+
+
+def max_workers() -> int:
+    """The most worker processes a study takes: four per core."""
+    return 4 * (os.cpu_count() or 1)
+
+
+def _sync(f) -> None:  # type: ignore[no-untyped-def]
+    f.flush()
+    os.fsync(f.fileno())
+
+
+def _blocks(todo: list, workers: int) -> Iterator[list[dict[str, object]]]:
+    if workers <= 1 or len(todo) <= 1:
+        yield from map(_block, todo)
+        return
+    # fork: workers inherit the loaded libraries; no renderer is open in a study.
+    with get_context("fork").Pool(workers) as pool:
+        yield from pool.imap(_block, todo)
+
+
+def _progress(done: int, total: int) -> None:
+    width = 30
+    filled = int(width * done / max(1, total))
+    sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} trials")
+    sys.stderr.flush()

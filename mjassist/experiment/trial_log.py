@@ -1,0 +1,83 @@
+"""The record of one trial, step by step: what videos, rerun recordings and metrics read.
+
+The trial runner fills one ``TrialLog`` per trial at the control rate; nothing downstream touches
+the physics again except to replay ``qpos`` for rendering.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mjassist.assistance.plan import AssistancePlan
+from mjassist.perception.features import SurfaceFeatures
+from mjassist.scene.scene import Scene
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+EVENT_KINDS = (
+    "switch",
+    "engage",
+    "release",
+    "close",
+    "contact",
+    "grasp",
+    "success",
+    "timeout",
+    "no_candidates",
+)
+
+
+@dataclass(frozen=True)
+class Event:
+    """Something that happened at ``time_s``: ``kind`` one of ``EVENT_KINDS``, with a short detail."""
+
+    time_s: float
+    kind: str
+    detail: str = ""
+
+
+@dataclass(frozen=True, eq=False)
+class TrialLog:
+    """One trial at the control rate (n steps, m candidates in ``plan.bank``).
+
+    Static: the ``scene``, its sensed ``features``, the ``plan`` (trajectories and gains), the
+    arbitration ``mode`` (a ``Mode`` value), the ``operator``'s name, the ``target_object`` id, the
+    ``intended`` candidate's index in the bank (-1 if it is not in it) and its ``intended_pose``
+    (3,). Per step: ``time_s`` (n,) s from the start; ``qpos`` (n, nq) the full physics state (for
+    replay); ``tcp_pose`` (n, 3); ``aperture_m`` (n,); ``key`` (n,) the keypad digit held (5 =
+    none); ``user_velocity`` (n, 2) m/s; ``command`` (n, 4) actuator targets (vx, vz, theta,
+    aperture); ``selected`` (n,) candidate, -1 for none; ``weight`` (n,) assistance weight;
+    ``costs`` and ``belief`` (n, m). ``events`` in time order.
+    """
+
+    scene: Scene
+    features: SurfaceFeatures
+    plan: AssistancePlan
+    mode: str
+    operator: str
+    target_object: int
+    intended: int
+    intended_pose: FloatArray
+    dt_s: float
+    time_s: FloatArray
+    qpos: FloatArray
+    tcp_pose: FloatArray
+    aperture_m: FloatArray
+    key: IntArray
+    user_velocity: FloatArray
+    command: FloatArray
+    selected: IntArray
+    weight: FloatArray
+    costs: FloatArray
+    belief: FloatArray
+    events: tuple[Event, ...]
+
+    def __len__(self) -> int:
+        return len(self.time_s)
+
+    def events_of(self, kind: str) -> tuple[Event, ...]:
+        return tuple(e for e in self.events if e.kind == kind)

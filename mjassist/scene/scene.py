@@ -1,0 +1,245 @@
+"""Scenes: the gripper, the floor, the range scanner's viewpoints and planar props, settled.
+
+``Scene.generate(seed, n_objects)`` builds procedural clutter with ``mujoco.MjSpec``;
+``Scene.from_mjcf(path)`` takes a user's file of planar-constrained bodies. Both end settled in
+physics and hold the compiled model, the settled joint state and per-object metadata.
+"""
+
+from __future__ import annotations
+
+import logging
+import numbers
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from mjassist.errors import InvalidArgumentError, InvalidTypeError, SceneError, SceneFileError
+from mjassist.hands.gripper import GripperIndex
+from mjassist.resources import PLANAR_SCENE, model_file
+from mjassist.scene.checks import check_finite_model, check_overlaps, not_settled_message
+from mjassist.scene.clutter import Placer, place_props
+from mjassist.scene.objects import ObjectInfo, PropSpec, add_prop, sample_prop
+from mjassist.scene.outline import body_pose, object_infos
+from mjassist.scene.physics import NotSettledError, check_rest_from_restart, settle
+from mjassist.scene.user_scene import check_in_plane, load_user_objects, one_line
+
+log = logging.getLogger(__name__)
+
+MAX_OBJECTS = 12  # a 0.6 m wide floor takes about 12 props of up to 7 cm, counting stacks
+GENERATE_ATTEMPTS = 12
+MAX_ABS_X_M = 0.40  # a settled prop farther out than this has left the scanned workspace
+PARK_X_M = 5.0  # props wait here, far outside the workspace, until they are placed
+
+
+def base_spec() -> mujoco.MjSpec:
+    """A fresh spec of the shipped ``scene.xml``: gripper, floor, lights, camera, scanner sites."""
+    return mujoco.MjSpec.from_file(str(model_file(PLANAR_SCENE)))
+
+
+def _check_seed(seed: object) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
+        raise InvalidTypeError(f"seed must be an integer; got {seed!r} of type {type(seed).__name__}")
+    if int(seed) < 0:
+        raise InvalidArgumentError(f"seed must be >= 0; got {seed}")
+    return int(seed)
+
+
+def _check_count(n_objects: object) -> int:
+    if isinstance(n_objects, bool) or not isinstance(n_objects, numbers.Integral):
+        raise InvalidTypeError(f"n_objects must be an integer; got {n_objects!r}")
+    if not 1 <= int(n_objects) <= MAX_OBJECTS:
+        raise InvalidArgumentError(f"n_objects must be between 1 and {MAX_OBJECTS}; got {n_objects}")
+    return int(n_objects)
+
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    """A settled scene. ``qpos``/``qvel`` are the settled state, (nq,) and (nv,).
+
+    ``geom_object``: (ngeom,) object id of each geom, -1 for the floor, gripper and world.
+    ``spec`` is the spec the model was compiled from (its ``home`` key holds the settled state);
+    copy it before changing it.
+    """
+
+    model: mujoco.MjModel
+    spec: mujoco.MjSpec
+    qpos: NDArray[np.float64]
+    qvel: NDArray[np.float64]
+    ctrl: NDArray[np.float64]
+    objects: tuple[ObjectInfo, ...]
+    geom_object: NDArray[np.int64]
+    gripper: GripperIndex
+    seed: int | None
+    source: str
+    settle_time_s: float
+
+    @classmethod
+    def generate(cls, seed: int, n_objects: int = 8, *, max_settle_time_s: float = 5.0) -> Scene:
+        """Procedural clutter from ``seed``: the same seed gives the same scene, bit for bit."""
+        seed = _check_seed(seed)
+        n_objects = _check_count(n_objects)
+        rng = np.random.default_rng(seed)
+        # Rejection sampling: a draw whose props do not come to rest (a disc perched on a disc,
+        # a prop creeping down a slope) is replaced by the next draw of the same generator,
+        # so the result still depends on the seed alone.
+        for attempt in range(1, GENERATE_ATTEMPTS + 1):
+            try:
+                return cls._generate_once(rng, seed, n_objects, max_settle_time_s)
+            except SceneError as err:
+                log.debug("seed %d attempt %d rejected: %s", seed, attempt, err)
+                last = err
+        raise SceneError(
+            f"seed {seed}: no arrangement of {n_objects} objects came to rest in {GENERATE_ATTEMPTS} "
+            f"draws (last: {last}); use fewer objects"
+        )
+
+    @classmethod
+    def _generate_once(
+        cls, rng: np.random.Generator, seed: int, n_objects: int, max_settle_time_s: float
+    ) -> Scene:
+        props = [sample_prop(rng, i) for i in range(n_objects)]
+        spec, model, data, names, placer = _build(props)
+        place_props(rng, placer, props)
+        scene = cls._finish(model, spec, data, names, seed, f"generated(seed={seed})", max_settle_time_s)
+        strays = [o.name for o in scene.objects if abs(o.pose[0]) > MAX_ABS_X_M]
+        if strays:
+            raise SceneError(f"objects {strays} rolled out of the workspace (|x| > {MAX_ABS_X_M} m)")
+        return scene
+
+    @classmethod
+    def from_props(
+        cls,
+        props: list[PropSpec],
+        placements: list[tuple[float, float]],
+        *,
+        source: str = "props",
+        max_settle_time_s: float = 5.0,
+    ) -> Scene:
+        """A scene of given props, each dropped in turn at its (x m, theta rad) placement onto
+        the floor or what lies below it, then settled (e.g. the demonstration's single box)."""
+        if len(props) != len(placements) or not 1 <= len(props) <= MAX_OBJECTS:
+            raise InvalidArgumentError(
+                f"need 1 to {MAX_OBJECTS} props and one (x, theta) placement each; "
+                f"got {len(props)} props and {len(placements)} placements"
+            )
+        spec, model, data, names, placer = _build(props)
+        for i, (x, theta) in enumerate(placements):
+            if not (np.isfinite(x) and np.isfinite(theta) and abs(x) <= MAX_ABS_X_M):
+                raise InvalidArgumentError(
+                    f"placement {i} must be finite with |x| <= {MAX_ABS_X_M} m; got ({x}, {theta})"
+                )
+            if placer.drop(i, float(x), float(theta)) is None:
+                raise SceneError(f"prop {i} overlaps another at its placement ({x}, {theta})")
+            placer.placed.append(i)
+        return cls._finish(model, spec, data, names, None, source, max_settle_time_s)
+
+    @classmethod
+    def from_mjcf(cls, path: str | Path, *, max_settle_time_s: float = 10.0) -> Scene:
+        """A scene from a user's MJCF file of planar-constrained bodies (see ``user_scene``).
+
+        Raises SceneFileError if the file breaks the contract: missing, unparsable, a NaN or inf
+        anywhere, not planar, objects overlapping (each other or the gripper at its home pose) in
+        the file or once settled, or objects that do not come to rest.
+        """
+        path = Path(path)
+        spec, names = load_user_objects(path, base_spec())
+        try:
+            model = spec.compile()
+        except ValueError as err:  # MuJoCo reports compile errors as ValueError
+            raise SceneFileError(
+                f"{path}: the objects do not compile with the gripper scene: {one_line(err)}"
+            ) from err
+        check_finite_model(model, path)  # before any mj_forward: a NaN pose crashes it
+        check_in_plane(model, names, path)
+        data = mujoco.MjData(model)
+        _reset_home(model, data)
+        gripper = GripperIndex.from_model(model)
+        check_overlaps(model, data, names, gripper, path, settled=False)
+        try:
+            scene = cls._finish(model, spec, data, names, None, str(path), max_settle_time_s)
+        except NotSettledError as err:
+            raise SceneFileError(not_settled_message(model, err, names, path, max_settle_time_s)) from err
+        check_overlaps(model, scene.new_data(), names, gripper, path, settled=True)
+        return scene
+
+    @classmethod
+    def _finish(cls, model, spec, data, names, seed, source, max_settle_time_s) -> Scene:
+        gripper = GripperIndex.from_model(model)
+        body_ids = [model.body(n).id for n in names]
+        t = settle(model, data, gripper, body_ids, max_time_s=max_settle_time_s)
+        check_rest_from_restart(model, data, body_ids)
+        log.info("scene %s settled after %.2f s of simulated time", source, t)
+        data.time = 0.0
+        key = spec.keys[0] if spec.keys else spec.add_key(name="home")
+        key.qpos = data.qpos.tolist()
+        key.qvel = data.qvel.tolist()
+        key.ctrl = data.ctrl.tolist()
+        # Objects are top-level bodies, so a geom belongs to the object that is its body's root.
+        geom_object = np.full(model.ngeom, -1, dtype=np.int64)
+        geom_root = model.body_rootid[model.geom_bodyid]
+        for i, b in enumerate(body_ids):
+            geom_object[geom_root == b] = i
+        objects = object_infos(model, data, names, body_ids, geom_object)
+        return cls(
+            model=model,
+            spec=spec,
+            qpos=data.qpos.copy(),
+            qvel=data.qvel.copy(),
+            ctrl=data.ctrl.copy(),
+            objects=objects,
+            geom_object=geom_object,
+            gripper=gripper,
+            seed=seed,
+            source=source,
+            settle_time_s=t,
+        )
+
+    def new_data(self) -> mujoco.MjData:
+        """A fresh ``MjData`` at the settled state, forward-computed."""
+        data = mujoco.MjData(self.model)
+        data.qpos[:] = self.qpos
+        data.qvel[:] = self.qvel
+        data.ctrl[:] = self.ctrl
+        mujoco.mj_forward(self.model, data)
+        return data
+
+    def object_poses(self, data: mujoco.MjData) -> NDArray[np.float64]:
+        """(n, 3) current world poses (x, z, theta) of the objects' bodies."""
+        return np.array([body_pose(data, o.body_id) for o in self.objects]).reshape(-1, 3)
+
+    def summary(self) -> str:
+        kinds: dict[str, int] = {}
+        for o in self.objects:
+            kinds[o.shape.value] = kinds.get(o.shape.value, 0) + 1
+        parts = ", ".join(f"{v} {k}" for k, v in sorted(kinds.items()))
+        return f"{self.source}: {len(self.objects)} objects ({parts}), settled in {self.settle_time_s:.2f} s"
+
+
+def _build(props: list[PropSpec]) -> tuple[mujoco.MjSpec, mujoco.MjModel, mujoco.MjData, list[str], Placer]:
+    """Compile the base scene with ``props`` added, every prop parked apart far from the
+    workspace, and a Placer ready to drop them one by one."""
+    spec = base_spec()
+    names = [f"object_{i}" for i in range(len(props))]
+    for prop, name in zip(props, names, strict=True):
+        add_prop(spec, prop, name)
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    _reset_home(model, data)
+    qpos_adr = np.array([[model.joint(f"{n}_{s}").qposadr[0] for s in ("x", "z", "theta")] for n in names])
+    geoms = [np.flatnonzero(model.geom_bodyid == model.body(n).id) for n in names]
+    for i in range(len(props)):
+        data.qpos[qpos_adr[i]] = [PARK_X_M + 0.5 * i, 1.0, 0.0]
+    return spec, model, data, names, Placer(model, data, qpos_adr, geoms, model.geom("floor").id)
+
+
+def _reset_home(model: mujoco.MjModel, data: mujoco.MjData) -> None:
+    """Reset to the ``home`` keyframe: the gripper waits above the scene, open.
+
+    MuJoCo pads a keyframe shorter than the model with ``qpos0``, so props keep the poses
+    their bodies were given (procedural props are then placed; a user's stay where they are).
+    """
+    mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
+    mujoco.mj_forward(model, data)
