@@ -8,13 +8,9 @@ The public API is re-exported here (see docs/api.md for a tour). Names load on f
 from __future__ import annotations
 
 import importlib
-import os
 from typing import TYPE_CHECKING
 
 from mjassist._version import __version__
-
-# Offscreen rendering must be chosen before mujoco is first imported; respect a user's choice.
-os.environ.setdefault("MUJOCO_GL", "egl")
 
 # Which module defines each public name.
 _MODULES: dict[str, tuple[str, ...]] = {

@@ -12,8 +12,11 @@ any planned grasp is replaced by the next draw. Tasks:
 - ``assisted``: the action is the user's velocity (vx, vz), each in [-0.1, 0.1] m/s (the keypad's
   speed: at most 5.7 mm per 40 ms step, which the assistant is tuned for; its servos take
   0.5 m/s). An ``Assistant`` (``mode``, default ``bayes``) turns it into the controls each step,
-  sets theta and the fingers and closes on arrival; the system then lifts ``LIFT_M`` and holds
-  the hand there (the agent's actions are ignored from the close on), as in ``run_trial``.
+  sets theta and the fingers and closes on arrival; the system then grips, lifts ``LIFT_M`` and
+  holds the hand there (the agent's actions are ignored from the close on): the sequence of
+  ``run_trial``, one ``PhaseMachine`` (``mjassist.experiment.phases``, ``TASK_PHASES``: the hold
+  servos the hand to where the lift ended, since the absorbing success holds the object to the
+  time limit).
 - ``grasp_target``: ``assisted`` with a designated target object (drawn among those with a planned
   grasp) and its intended grasp (its best-ranked candidate) in the observation.
 
@@ -51,45 +54,39 @@ settings are checked when the environment is made: ``time_limit`` > 0 (``inf`` f
 from __future__ import annotations
 
 import collections
-import collections.abc
-import enum
-import logging
-import math
-import numbers
-import time
 from typing import Any
 
 import numpy as np
 from dm_control import mujoco
 from dm_control.rl import control
-from dm_control.suite import base
-from dm_control.utils import containers, rewards
+from dm_control.utils import containers
 from dm_env import specs
-from numpy.typing import NDArray
 
+from mjassist.arrays import FloatArray
 from mjassist.assistance.assist import Assistant, Mode, StepInfo
-from mjassist.assistance.plan import sense_and_plan
-from mjassist.assistance.trajectory import CONTROL_DT_S
-from mjassist.errors import InvalidArgumentError, InvalidTypeError, SceneError
+from mjassist.errors import InvalidArgumentError
 from mjassist.experiment.operators import KEYPAD_SPEED_M_S
-from mjassist.experiment.trial import HOLD_S, LIFT_M, LIFT_SPEED_M_S, MIN_RISE, SETTLE_GRIP_S
-from mjassist.geometry import se2
-from mjassist.grasping.contact_model import ContactModel
+from mjassist.experiment.phases import SUCCESS_RISE_M, TASK_PHASES, Phase, PhaseMachine
+from mjassist.experiment.trial import TrialSetup
+from mjassist.geometry.space import SE2
 from mjassist.grasping.generate import DEFAULT_SAMPLES
 from mjassist.resources import PLANAR_SCENE, model_file
-from mjassist.scene.scene import MAX_OBJECTS, Scene
 
-from .planar_physics import TARGET_RGBA, Episode, Physics
+from .grasp_task import MAX_CANDIDATES, MAX_SHAPED_REWARD, GraspTask
+from .planar_physics import TARGET_RGBA, Physics
 from .policies import RandomPolicy, ScriptedPolicy
-from .settings import check_random, environment_settings
+from .settings import environment_settings
 
 __all__ = [
+    "MAX_CANDIDATES",
     "MAX_SHAPED_REWARD",
+    "SUCCESS_RISE_M",
     "SUITE",
     "TARGET_RGBA",
     "Assisted",
     "Episode",
     "GraspTarget",
+    "GraspTask",
     "Manual",
     "Physics",
     "RandomPolicy",
@@ -99,256 +96,17 @@ __all__ = [
     "manual",
 ]
 
-log = logging.getLogger(__name__)
-
-FloatArray = NDArray[np.float64]
-
 SUITE = containers.TaggedTasks()
+
+# An episode's setup is a trial's: one type (the name is kept for code written against the tasks).
+Episode = TrialSetup
 
 DEFAULT_TIME_LIMIT_S = 20.0  # as run_trial's timeout
 DEFAULT_OBJECTS = 5
-MAX_CANDIDATES = 16
 USER_SPEED_M_S = KEYPAD_SPEED_M_S  # the assisted tasks' action bound per axis
-CLOSE_M = 0.005  # reach is 1 within this of the grasp (the assistant's close tolerance)
-CLOSE_RAD = math.radians(5.0)
-REACH_MARGIN_M = 0.3  # reach is 0.1 this far beyond CLOSE_M: the start pose is ~0.27 m above the table
-ALIGN_MARGIN_RAD = math.pi / 2.0
-SUCCESS_RISE_M = MIN_RISE * LIFT_M
-SETUP_ATTEMPTS = 10
-HOLD_GAIN_PER_S = 5.0  # holding the lifted object: position error -> velocity command (0.2 s lag)
-MAX_SHAPED_REWARD = 0.75  # the shaped reward's most (0.5 reach + 0.25 touching); success pays 1
-class _Stage(enum.Enum):
-    REACH = "reach"
-    GRIP = "grip"  # fingers closing onto the object
-    LIFT = "lift"
-    HOLD = "hold"
-    DONE = "done"  # lifted and held without success: a failed grasp
 
 
-class _GraspTask(base.Task):
-    """What every planar_grasp task shares: the per-episode scene and plan, observations of the
-    gripper, objects and candidates, the shaped reward and the (absorbing) success."""
-
-    targeted = False
-
-    def __init__(
-        self,
-        *,
-        n_objects: int,
-        verify: bool,
-        n_samples: int,
-        random: int | np.random.RandomState | np.random.Generator | None,
-    ) -> None:
-        for name, v, lo, hi in (
-            ("n_objects", n_objects, 1, MAX_OBJECTS),
-            ("n_samples", n_samples, 1, 100_000),
-        ):
-            if isinstance(v, bool) or not isinstance(v, numbers.Integral):
-                raise InvalidTypeError(f"{name} must be an integer; got {v!r}")
-            if not lo <= v <= hi:
-                raise InvalidArgumentError(f"{name} must be in [{lo}, {hi}]; got {v}")
-        if not isinstance(verify, bool):
-            raise InvalidTypeError(f"verify must be a bool; got {verify!r}")
-        self.n_objects, self.verify, self.n_samples = int(n_objects), verify, int(n_samples)
-        self.control_timestep = CONTROL_DT_S  # the environment sets its own (see _make)
-        self._contact = ContactModel.from_demo("pinch")
-        self._episode: Episode | None = None
-        self._succeeded = False
-        super().__init__(random=check_random(random))
-
-    @property
-    def episode(self) -> Episode | None:
-        """The current episode's setup (None before the first reset)."""
-        return self._episode
-
-    @property
-    def succeeded(self) -> bool:
-        """Whether the current episode has succeeded (it stays so: success is absorbing)."""
-        return self._succeeded
-
-    # -- episode setup ------------------------------------------------------------------------
-
-    def initialize_episode(self, physics: Physics) -> None:
-        self._episode = ep = self._prepare()
-        physics.load_scene(ep.scene)
-        grasps = ep.plan.bank.grasps
-        self._poses0 = physics.object_poses(ep.object_names)
-        self._heights0 = physics.object_heights(ep.object_names)
-        self._grasp_pose = np.array([g.pose for g in grasps])  # (m, 3) as planned
-        self._grasp_object = np.array([g.object_id for g in grasps], dtype=np.int64)
-        owner = np.where(self._grasp_object >= 0, self._grasp_object, 0)
-        self._grasp_in_object = se2.between(self._poses0[owner], self._grasp_pose)
-        self._static = self._static_observations(ep)
-        self._succeeded = False
-        if self.targeted:
-            physics.paint_object(ep.object_names[ep.target_object], TARGET_RGBA)
-        self._start(physics)
-        super().initialize_episode(physics)
-
-    def _prepare(self) -> Episode:
-        t0 = time.perf_counter()
-        for _ in range(SETUP_ATTEMPTS):
-            seed = int(self.random.randint(0, 2**31 - 1))
-            try:
-                scene = Scene.generate(seed, self.n_objects)
-            except SceneError as err:
-                log.debug("scene seed %d rejected: %s", seed, err)
-                continue
-            features, plan = sense_and_plan(
-                scene,
-                self._contact,
-                seed=seed,
-                verify=self.verify,
-                n_samples=self.n_samples,
-                max_candidates=MAX_CANDIDATES,
-                dt_s=self.control_timestep,
-            )
-            objects = plan.objects
-            if not objects:
-                log.debug("scene seed %d has no planned grasp on an object", seed)
-                continue
-            target, intended = -1, -1
-            if self.targeted:
-                target = int(objects[self.random.randint(len(objects))])
-                intended = plan.best_candidate_of(target)
-            return Episode(scene, features, plan, target, intended, seed, time.perf_counter() - t0)
-        raise SceneError(
-            f"no scene of {self.n_objects} objects had a planned grasp in {SETUP_ATTEMPTS} draws; "
-            "use more objects"
-        )
-
-    def _start(self, physics: Physics) -> None:
-        """Per-episode state of a subclass, after the physics holds the new scene."""
-
-    def _on_success(self, physics: Physics) -> None:
-        """What a subclass does on the step the episode succeeds."""
-
-    # -- observations ---------------------------------------------------------------------------
-
-    def _static_observations(self, ep: Episode) -> dict[str, FloatArray]:
-        m, k = len(ep.plan.bank), MAX_CANDIDATES
-        obs = {
-            "candidate_poses": np.zeros((k, 3)),
-            "candidate_apertures": np.zeros(k),
-            "candidate_mask": np.zeros(k),
-        }
-        obs["candidate_poses"][:m] = self._grasp_pose
-        obs["candidate_apertures"][:m] = [g.aperture_m for g in ep.plan.bank.grasps]
-        obs["candidate_mask"][:m] = 1.0
-        return obs
-
-    def observation_shapes(self) -> dict[str, tuple[int, ...]]:
-        """Name -> shape of every observation (all float64), in order."""
-        return {
-            "tcp_pose": (3,),
-            "tcp_velocity": (3,),
-            "aperture": (),
-            "fingertip_touch": (2,),
-            "succeeded": (),
-            "object_poses": (self.n_objects, 3),
-            "candidate_poses": (MAX_CANDIDATES, 3),
-            "candidate_apertures": (MAX_CANDIDATES,),
-            "candidate_mask": (MAX_CANDIDATES,),
-        }
-
-    def get_observation(self, physics: Physics) -> collections.OrderedDict[str, Any]:
-        """Fresh arrays every call; zeros before the first episode (so specs can be inferred)."""
-        obs: collections.OrderedDict[str, Any] = collections.OrderedDict()
-        if self._episode is None:
-            for name, shape in self.observation_shapes().items():
-                obs[name] = np.zeros(shape)
-            return obs
-        names = self._episode.object_names
-        obs["tcp_pose"] = physics.tcp_pose()
-        obs["tcp_velocity"] = physics.tcp_velocity()
-        obs["aperture"] = np.float64(physics.aperture())
-        obs["fingertip_touch"] = np.any(physics.fingertip_contacts(names), axis=1).astype(np.float64)
-        obs["succeeded"] = np.float64(self._succeeded)
-        obs["object_poses"] = physics.object_poses(names)
-        for name, value in self._static.items():
-            obs[name] = value.copy()
-        return obs
-
-    # -- reward and termination -------------------------------------------------------------------
-
-    def grasp_poses(self, physics: Physics) -> FloatArray:
-        """(m, 3) the planned grasps moved with their objects since the episode began."""
-        assert self._episode is not None
-        now = physics.object_poses(self._episode.object_names)
-        owner = np.where(self._grasp_object >= 0, self._grasp_object, 0)
-        moved = se2.compose(now[owner], self._grasp_in_object)
-        return np.where((self._grasp_object >= 0)[:, None], moved, self._grasp_pose)
-
-    def reference_grasp(self, physics: Physics, grasps: FloatArray) -> int:
-        """The candidate the shaped reward measures against (here: the nearest)."""
-        return int(np.argmin(np.hypot(*(grasps[:, :2] - physics.tcp_pose()[:2]).T)))
-
-    def lifted(self, physics: Physics) -> bool:
-        """Whether an eligible object is now SUCCESS_RISE_M above its settled height with both
-        fingertips on it (the success test; ``succeeded`` keeps it once true)."""
-        ep = self._episode
-        if ep is None:
-            return False
-        names = ep.object_names
-        risen = physics.object_heights(names) - self._heights0 >= SUCCESS_RISE_M
-        held = risen & physics.grasping(names)
-        return bool(held[ep.target_object] if self.targeted else held.any())
-
-    def failed(self) -> bool:
-        return False
-
-    def get_reward(self, physics: Physics) -> float:
-        """1 once succeeded, else the shaped reward in [0, MAX_SHAPED_REWARD] (module docstring)."""
-        if self._episode is None:
-            return 0.0
-        if self._succeeded:
-            return 1.0
-        grasps = self.grasp_poses(physics)
-        k = self.reference_grasp(physics, grasps)
-        tcp = physics.tcp_pose()
-        reach = rewards.tolerance(float(np.hypot(*(tcp[:2] - grasps[k, :2]))), (0.0, CLOSE_M), REACH_MARGIN_M)
-        turn = abs(float(se2.wrap_angle(tcp[2] - grasps[k, 2])))
-        turn = min(turn, math.pi - turn)  # the fingers are identical: theta + pi is the same grasp
-        aligned = rewards.tolerance(turn, (0.0, CLOSE_RAD), ALIGN_MARGIN_RAD)
-        obj = int(self._grasp_object[k])
-        touching = (
-            float(physics.fingertip_contacts([self._episode.object_names[obj]]).mean()) if obj >= 0 else 0.0
-        )
-        return float(0.5 * reach * (0.5 + 0.5 * aligned) + 0.25 * touching)
-
-    def get_termination(self, physics: Physics) -> float | None:
-        return 0.0 if self.failed() else None
-
-    def after_step(self, physics: Physics) -> None:
-        if self._episode is not None and not self._succeeded and self.lifted(physics):
-            self._succeeded = True
-            self._on_success(physics)
-        if self.visualize_reward:
-            physics.show_reward(self.get_reward(physics))
-
-    def _holding_velocity(self, physics: Physics, xz: FloatArray) -> FloatArray:
-        """(2,) the velocity command (m/s) that holds the TCP at world ``xz`` (2,): the velocity
-        servos alone let a hand that carries an object sink ~2.5 mm/s."""
-        gain = min(HOLD_GAIN_PER_S, 0.5 / self.control_timestep)  # stable at any control step
-        error = xz - physics.tcp_pose()[:2]
-        return np.asarray(np.clip(gain * error, -LIFT_SPEED_M_S, LIFT_SPEED_M_S), dtype=np.float64)
-
-    def _checked(self, action: Any, spec: specs.BoundedArray) -> FloatArray:
-        """``action`` as float64 of the spec's shape, clipped to its bounds; raises on NaN/inf."""
-        try:
-            a = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError) as err:
-            raise InvalidTypeError(f"action must be {spec.shape} numbers; got {action!r}") from err
-        if a.shape != spec.shape:
-            raise InvalidArgumentError(f"action must have shape {spec.shape} ({spec.name}); got {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise InvalidArgumentError(
-                f"action must be finite; got {a} ({spec.name}, bounds {spec.minimum} to {spec.maximum})"
-            )
-        return np.clip(a, spec.minimum, spec.maximum)
-
-
-class Manual(_GraspTask):
+class Manual(GraspTask):
     """The agent drives the gripper's actuators directly; any object counts."""
 
     def action_spec(self, physics: Physics) -> specs.BoundedArray:
@@ -360,15 +118,17 @@ class Manual(_GraspTask):
         ctrl = self._checked(action, self.action_spec(physics))
         if self._succeeded:  # the absorbing state: the system holds the hand, theta and fingers
             ctrl = self._hold.copy()
-            ctrl[:2] = self._holding_velocity(physics, self._hold_xz)
+            now = SE2.translation(physics.tcp_pose())
+            hold = TASK_PHASES.hold_velocity(self._hold_at, now, self.control_timestep)
+            ctrl[list(physics.hand.actuator_ids[:2])] = hold
         physics.set_control(ctrl)
 
     def _on_success(self, physics: Physics) -> None:
         self._hold = np.array(physics.data.ctrl, dtype=np.float64)
-        self._hold_xz = physics.tcp_pose()[:2]
+        self._hold_at = SE2.translation(physics.tcp_pose())
 
 
-class Assisted(_GraspTask):
+class Assisted(GraspTask):
     """The agent is the user: its velocity goes through the assistant; any object counts."""
 
     def __init__(self, *, mode: Mode | str = Mode.BAYES, **kwargs: Any) -> None:
@@ -383,6 +143,7 @@ class Assisted(_GraspTask):
                 "mode 'manual' passes the input through: use the 'manual' task instead"
             )
         super().__init__(**kwargs)
+        self.phases = PhaseMachine(self.control_timestep, TASK_PHASES)  # until the first episode's
 
     def action_spec(self, physics: Physics) -> specs.BoundedArray:
         return specs.BoundedArray((2,), np.float64, -USER_SPEED_M_S, USER_SPEED_M_S, name="user_vx\tuser_vz")
@@ -392,36 +153,30 @@ class Assisted(_GraspTask):
         self.assistant: Assistant = self._episode.plan.assistant(self.mode)
         self.assistant.reset(physics.tcp_pose(), physics.aperture())
         self.step_info: StepInfo | None = None
-        self._stage, self._stage_s, self._z_closed = _Stage.REACH, 0.0, 0.0
+        self.phases = PhaseMachine(self.control_timestep, TASK_PHASES)
         self._ctrl = np.array(physics.data.ctrl, dtype=np.float64)
+
+    @property
+    def phase(self) -> Phase:
+        """Where the episode's grasp is in the sequence (``phases``)."""
+        return self.phases.phase
 
     def before_step(self, action: Any, physics: Physics) -> None:
         user = self._checked(action, self.action_spec(physics))
-        tcp = physics.tcp_pose()
-        if self._stage is _Stage.REACH:
+        tcp, phases = physics.tcp_pose(), self.phases
+        if phases.phase is Phase.REACH:
             command, self.step_info = self.assistant.step(tcp, user)
             self._ctrl = command.ctrl
             if command.closing:
-                self._stage, self._stage_s, self._z_closed = _Stage.GRIP, 0.0, float(tcp[1])
+                phases.close(tcp)
         else:  # the system grips, lifts and holds; the agent's actions are ignored
-            self._ctrl[:2] = 0.0
-            self._stage_s += self.control_timestep
-            if self._stage is _Stage.GRIP and self._stage_s >= SETTLE_GRIP_S:
-                self._stage, self._stage_s = _Stage.LIFT, 0.0
-            if self._stage is _Stage.LIFT:
-                if tcp[1] < self._z_closed + LIFT_M:
-                    self._ctrl[1] = LIFT_SPEED_M_S
-                else:
-                    self._stage, self._stage_s, self._hold_xz = _Stage.HOLD, 0.0, tcp[:2].copy()
-            if self._stage in (_Stage.HOLD, _Stage.DONE):
-                self._ctrl[:2] = self._holding_velocity(physics, self._hold_xz)
-            if self._stage is _Stage.HOLD and self._stage_s >= HOLD_S:
-                self._stage = _Stage.DONE
+            phases.advance(tcp)
+            self._ctrl[list(physics.hand.actuator_ids[:2])] = phases.velocity(tcp)
         physics.set_control(self._ctrl)
 
     def failed(self) -> bool:
         """The lift and hold ended without a success (a failed grasp)."""
-        return self._episode is not None and self._stage is _Stage.DONE and not self._succeeded
+        return self._episode is not None and self.phase is Phase.DONE and not self._succeeded
 
     def reference_grasp(self, physics: Physics, grasps: FloatArray) -> int:
         selected = self.step_info.selected if self.step_info is not None else -1
@@ -460,7 +215,7 @@ class GraspTarget(Assisted):
 
     targeted = True
 
-    def _static_observations(self, ep: Episode) -> dict[str, FloatArray]:
+    def _static_observations(self, ep: TrialSetup) -> dict[str, FloatArray]:
         obs = super()._static_observations(ep)
         obs["target_grasp"] = self._grasp_pose[ep.intended].copy()
         obs["target_candidate"] = np.zeros(MAX_CANDIDATES)
@@ -489,7 +244,7 @@ class GraspTarget(Assisted):
 
 
 def _make(
-    task_type: type[_GraspTask],
+    task_type: type[GraspTask],
     time_limit: float,
     environment_kwargs: dict[str, Any] | None,
     **task_kwargs: Any,

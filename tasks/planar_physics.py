@@ -1,23 +1,19 @@
-"""The ``planar_grasp`` domain's physics (named accessors, so rewards read like prose) and the
-setup of one episode."""
+"""The ``planar_grasp`` domain's physics: named accessors, so rewards read like prose. (An
+episode's setup is a ``mjassist.experiment.trial.TrialSetup``.)"""
 
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass
 
 import numpy as np
 from dm_control import mujoco
 from dm_control.mujoco import wrapper
 from numpy.typing import NDArray
 
-from mjassist.assistance.plan import AssistancePlan
-from mjassist.geometry import se2
-from mjassist.hands.gripper import FINGERTIP_GEOMS
-from mjassist.perception.features import SurfaceFeatures
+from mjassist.arrays import FloatArray
+from mjassist.geometry.space import SE2
+from mjassist.hands.hand import Hand, shipped_hand
 from mjassist.scene.scene import Scene
-
-FloatArray = NDArray[np.float64]
 
 TIP_SUCCESS_RGBA = np.array([0.2, 0.9, 0.3, 1.0])  # visualize_reward: fingertips turn green
 # The target object in renders: magenta, as its outline in trial videos (mjassist.viz.video), and in
@@ -38,7 +34,17 @@ class Physics(mujoco.Physics):
         """
         self._reload_from_model(wrapper.MjModel(copy.copy(scene.model)))
         self.data.qpos[:], self.data.qvel[:], self.data.ctrl[:] = scene.qpos, scene.qvel, scene.ctrl
+        self.hand = scene.hand  # the model is a copy of the scene's: the same ids
         self.after_reset()
+
+    @property
+    def hand(self) -> Hand:
+        """The gripper of the loaded scene (the shipped one before any scene is loaded)."""
+        return getattr(self, "_hand", None) or shipped_hand()
+
+    @hand.setter
+    def hand(self, hand: Hand) -> None:
+        self._hand = hand
 
     def tcp_pose(self) -> FloatArray:
         """(3,) the TCP's world pose (x, z, theta)."""
@@ -56,8 +62,7 @@ class Physics(mujoco.Physics):
         """(n, 3) world poses (x, z, theta) of the named objects, theta wrapped to (-pi, pi]."""
         joints = [f"{n}_{axis}" for n in names for axis in ("x", "z", "theta")]
         poses = np.array(self.named.data.qpos[joints], dtype=np.float64).reshape(len(names), 3)
-        poses[:, 2] = se2.wrap_angle(poses[:, 2])
-        return poses
+        return SE2.normalize(poses)
 
     def object_heights(self, names: list[str]) -> FloatArray:
         """(n,) world z of the named objects' body origins, m."""
@@ -70,8 +75,7 @@ class Physics(mujoco.Physics):
         pairs = np.stack([data.contact.geom1[: data.ncon], data.contact.geom2[: data.ncon]], axis=1)
         root = model.body_rootid[model.geom_bodyid]
         out = np.zeros((2, len(names)), dtype=bool)
-        for j, tip in enumerate(FINGERTIP_GEOMS):
-            g = model.name2id(tip, "geom")
+        for j, g in enumerate(self.hand.fingertip_geom_ids):
             other = np.concatenate([pairs[pairs[:, 0] == g, 1], pairs[pairs[:, 1] == g, 0]])
             out[j] = np.isin(bodies, root[other])
         return out
@@ -95,21 +99,3 @@ class Physics(mujoco.Physics):
             default = self._tip_default = rgba["tip_mat"].copy()
         blend = float(np.clip(reward, 0.0, 1.0)) ** 4
         rgba["tip_mat"] = blend * TIP_SUCCESS_RGBA + (1.0 - blend) * default
-
-
-@dataclass(frozen=True, eq=False)
-class Episode:
-    """One episode's setup: the scene, its features and plan, the target object (-1 none) and
-    the intended candidate in ``plan.bank`` (-1 none), the scene seed and the wall time it took."""
-
-    scene: Scene
-    features: SurfaceFeatures
-    plan: AssistancePlan
-    target_object: int
-    intended: int
-    seed: int
-    setup_time_s: float
-
-    @property
-    def object_names(self) -> list[str]:
-        return [o.name for o in self.scene.objects]

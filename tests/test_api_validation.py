@@ -40,9 +40,10 @@ from mjassist.experiment.operators import (
 from mjassist.geometry import se2
 from mjassist.grasping.contact_model import ContactModel, LinkContacts
 from mjassist.grasping.demo import Demonstration, load_demo, record_pinch
-from mjassist.grasping.grasps import MIN_APERTURE_M, GraspCandidate, Method
+from mjassist.grasping.grasps import GraspCandidate, Method
 from mjassist.grasping.kde import MAX_SAMPLES, PoseKDE, curvature_bandwidth
 from mjassist.grasping.query import QueryDensity
+from mjassist.hands.hand import shipped_hand
 from mjassist.perception.features import SurfaceFeatures
 
 START = np.array([0.0, 0.3, 0.0])
@@ -521,4 +522,4 @@ def test_demonstration_constructor_checks_its_values() -> None:
     ]:
         check_refused(lambda change=change: Demonstration(**(fields | change)), error, match)
     assert Demonstration(**fields).aperture_m == demo.aperture_m
-    assert demo.aperture_m >= MIN_APERTURE_M
+    assert demo.aperture_m >= shipped_hand().min_aperture_m

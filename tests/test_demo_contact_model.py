@@ -12,8 +12,8 @@ from mjassist.errors import DataFileError, InvalidArgumentError
 from mjassist.geometry import se2
 from mjassist.grasping.contact_model import ContactModel, LinkContacts
 from mjassist.grasping.demo import Demonstration, available_demos, load_demo, record_pinch
-from mjassist.grasping.grasps import FINGERTIP_RADIUS_M
 from mjassist.grasping.query import QueryDensity
+from mjassist.hands.hand import shipped_hand
 from mjassist.scene.objects import PropSpec, disc_outline
 
 
@@ -36,11 +36,11 @@ def test_shipped_pinch_is_a_top_down_pinch_on_the_box_sides() -> None:
     left, right = demo.link_poses_in_box
     # Fingertip centres one radius outside the side faces (minus the sub-mm grip penetration),
     # level with each other, hand upright.
-    assert left[0] == pytest.approx(-(w + FINGERTIP_RADIUS_M), abs=5e-4)
-    assert right[0] == pytest.approx(w + FINGERTIP_RADIUS_M, abs=5e-4)
+    assert left[0] == pytest.approx(-(w + shipped_hand().fingertip_radius_m), abs=5e-4)
+    assert right[0] == pytest.approx(w + shipped_hand().fingertip_radius_m, abs=5e-4)
     assert left[1] == pytest.approx(right[1], abs=1e-4) and -h < left[1] < h
     assert abs(demo.tcp_pose[2]) < 1e-3
-    assert demo.aperture_m == pytest.approx(2 * (w + FINGERTIP_RADIUS_M), abs=1e-3)
+    assert demo.aperture_m == pytest.approx(2 * (w + shipped_hand().fingertip_radius_m), abs=1e-3)
     assert demo.lift_m > 0.025  # the recorded hold lifted the box with the hand
 
 

@@ -16,7 +16,6 @@ from mjassist.grasping.contact_model import ContactModel
 from mjassist.grasping.demo import load_demo
 from mjassist.grasping.generate import DEFAULT_FRICTION, generate_grasps
 from mjassist.grasping.grasps import (
-    FINGERTIP_RADIUS_M,
     CollisionChecker,
     GraspCandidate,
     Method,
@@ -83,20 +82,21 @@ def test_closing_line_meets_a_box_at_its_faces() -> None:
         [PropSpec(ShapeKind.BOX, np.array([0.025, 0.03]), box_outline(0.025, 0.03))], [(0.0, 0.0)]
     )
     features = outline_features(scene, spacing_m=0.0005)
-    box = scene.objects[0]
+    box, r = scene.objects[0], scene.hand.fingertip_radius_m
     z = box.pose[1] + np.array([-0.01, 0.0, 0.015])
-    origins = np.stack([np.full(3, -0.025 - FINGERTIP_RADIUS_M), z], -1)
+    origins = np.stack([np.full(3, -0.025 - r), z], -1)
     d = np.tile([1.0, 0.0], (3, 1))
-    hits = closing_contacts(features, origins, d)
+    hits = closing_contacts(features, origins, d, hand=scene.hand)
     assert hits.found.all()
-    np.testing.assert_allclose(hits.near_s, FINGERTIP_RADIUS_M, atol=6e-4)
-    np.testing.assert_allclose(hits.far_s, FINGERTIP_RADIUS_M + 0.05, atol=6e-4)
+    np.testing.assert_allclose(hits.near_s, r, atol=6e-4)
+    np.testing.assert_allclose(hits.far_s, r + 0.05, atol=6e-4)
     np.testing.assert_allclose(cone_angles(features, hits, d), 0.0, atol=1e-6)
     # Above the box, and pointing away from it, there is nothing to close on.
     miss = closing_contacts(
         features,
         np.array([[-0.04, box.pose[1] + 0.05], [-0.04, box.pose[1]]]),
         np.array([[1.0, 0.0], [-1.0, 0.0]]),
+        hand=scene.hand,
     )
     assert not miss.found.any()
 
@@ -120,10 +120,11 @@ def test_candidates_sit_on_sensed_surfaces_and_are_collision_free(method: str) -
             gap = np.linalg.norm(features.points[None] - c.contacts[:, None], axis=-1).min(axis=1)
             assert gap.max() <= 0.002
             # The fingertip centres stand one radius off their contacts along the closing axis.
+            assert c.hand == scene.hand
             tips = fingertip_centres(c.pose, c.aperture_m)
-            axis = closing_axis(c.pose[2])
-            np.testing.assert_allclose(tips[0] + FINGERTIP_RADIUS_M * axis, c.contacts[0], atol=1e-9)
-            np.testing.assert_allclose(tips[1] - FINGERTIP_RADIUS_M * axis, c.contacts[1], atol=1e-9)
+            axis, r = closing_axis(c.pose[2]), scene.hand.fingertip_radius_m
+            np.testing.assert_allclose(tips[0] + r * axis, c.contacts[0], atol=1e-9)
+            np.testing.assert_allclose(tips[1] - r * axis, c.contacts[1], atol=1e-9)
             assert abs(c.pose[2]) <= np.deg2rad(60.0) + 1e-9
             assert checker.penetration_m(c.pose, c.open_aperture_m) <= checker.tolerance_m
             assert checker.penetration_m(c.pregrasp_pose(0.03), c.open_aperture_m) <= checker.tolerance_m
@@ -192,7 +193,7 @@ def test_notch_tells_one_box_from_two_side_by_side() -> None:
     f_one = mja.scan(one)
     z = one.objects[0].pose[1]
     contacts = np.array([[-0.025, z], [0.025, z]])
-    assert enclosure_notch_m(f_one, contacts, 0.0) < 0.001
+    assert enclosure_notch_m(f_one, contacts, 0.0, hand=one.hand) < 0.001
     disc = PropSpec(ShapeKind.DISC, np.array([0.02]), disc_outline(0.02))
     two = mja.Scene.from_props([box, disc], [(0.0, 0.0), (0.0455, 0.0)])
     f_two = mja.scan(two)
@@ -200,4 +201,4 @@ def test_notch_tells_one_box_from_two_side_by_side() -> None:
     right = two.objects[1].pose[0] + 0.02
     contacts = np.array([[-0.025, zd], [right, zd]])
     # The box top is at 0.06, the disc's top at 0.04: the seam dips well below the cap between them.
-    assert enclosure_notch_m(f_two, contacts, 0.0) > 0.004
+    assert enclosure_notch_m(f_two, contacts, 0.0, hand=two.hand) > 0.004

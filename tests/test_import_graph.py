@@ -8,7 +8,7 @@ import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-FOUNDATIONS = {"mjassist.errors", "mjassist.checks"}
+FOUNDATIONS = {"mjassist.errors", "mjassist.checks", "mjassist.arrays"}
 
 
 def _modules() -> dict[str, Path]:

@@ -20,6 +20,8 @@ from dm_env import test_utils
 
 import mjassist as mja
 from mjassist import tasks
+from mjassist.experiment.phases import Phase
+from mjassist.experiment.trial import TrialSetup
 
 planar_grasp = tasks.planar_grasp
 planar_physics = tasks.planar_physics
@@ -408,7 +410,7 @@ class Dawdler(ScriptedPolicy):
     def __call__(self, time_step) -> np.ndarray:
         action = super().__call__(time_step)
         action[3] = self._aperture  # never close
-        if self._closed_s >= 0.0:
+        if self.phases.phase is not Phase.REACH:
             action[:2] = 0.0  # nor lift
         return action
 
@@ -442,7 +444,7 @@ def test_success_is_worth_far_more_than_random_or_dawdling(task: str) -> None:
 def test_a_failed_grasp_ends_the_assisted_episode() -> None:
     env = tasks.load("planar_grasp", "assisted", task_kwargs={"random": 1, "time_limit": 15.0})
     policy, time_step = ScriptedPolicy(env), env.reset()
-    while env.task._stage is planar_grasp._Stage.REACH:
+    while env.task.phase is Phase.REACH:
         time_step = env.step(policy(time_step))
     k = int(np.argmax(time_step.observation["selected"]))
     name = env.task.episode.object_names[env.task.episode.plan.bank.grasps[k].object_id]
@@ -451,6 +453,27 @@ def test_a_failed_grasp_ends_the_assisted_episode() -> None:
     while not time_step.last():
         time_step = env.step(np.zeros(2))
     assert env.task.failed() and time_step.discount == 0.0 and time_step.reward < 1.0
+
+
+@pytest.mark.parametrize("task", ["manual", "assisted", "grasp_target"])
+def test_an_episode_is_set_up_as_a_trial(task: str) -> None:
+    """One setup type: an episode's setup is a ``TrialSetup``, untargeted (any object counts)
+    unless the task has a target; the targeted one is what a trial on that scene and target is."""
+    assert planar_grasp.Episode is TrialSetup
+    env = make(task, seed=0)
+    env.reset()
+    ep = env.task.episode
+    assert isinstance(ep, TrialSetup) and ep.setup_time_s > 0.0
+    assert ep.object_names == [o.name for o in ep.scene.objects]
+    if task == "grasp_target":
+        assert ep.targeted and ep.plan.bank.grasps[ep.intended].object_id == ep.target_object
+        same = TrialSetup.from_plan(ep.scene, ep.features, ep.plan, ep.seed, target=ep.target_object)
+        assert (same.target_object, same.intended) == (ep.target_object, ep.intended)
+        np.testing.assert_array_equal(ep.intended_pose, ep.plan.bank.grasps[ep.intended].pose)
+    else:
+        assert not ep.targeted and (ep.target_object, ep.intended) == (-1, -1)
+        with pytest.raises(mja.InvalidArgumentError, match="no target"):
+            _ = ep.intended_pose
 
 
 def test_rendering_and_reward_visualisation() -> None:

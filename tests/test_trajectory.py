@@ -21,7 +21,6 @@ from mjassist.assistance.trajectory import (
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
 from mjassist.geometry.se2 import wrap_angle
 from mjassist.grasping.grasps import (
-    FINGERTIP_RADIUS_M,
     CollisionChecker,
     GraspCandidate,
     Method,
@@ -50,7 +49,7 @@ def candidate(pose, aperture_m: float) -> GraspCandidate:
 def box_grasp() -> GraspCandidate:
     """A top pinch of the short box: fingertips a radius off its side faces, TCP at its centre."""
     x, z, _ = wall_scene().objects[1].pose
-    return candidate([x, z, 0.0], 0.04 + 2 * FINGERTIP_RADIUS_M)
+    return candidate([x, z, 0.0], 0.04 + 2 * wall_scene().hand.fingertip_radius_m)
 
 
 def one(bank: TrajectoryBank, i: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -141,7 +140,7 @@ def test_dogleg_clears_a_wall_the_straight_line_hits() -> None:
     # Up, across over the wall with clearance, down to the pre-grasp pose, in along the approach.
     top = states[:, 1].max()
     wall_top = scene.objects[0].outline_world()[:, 1].max()
-    assert top >= wall_top + SKYLINE_CLEARANCE_M + FINGERTIP_RADIUS_M - 1e-9
+    assert top >= wall_top + SKYLINE_CLEARANCE_M + scene.hand.fingertip_radius_m - 1e-9
     high = np.isclose(states[:, 1], top)
     assert np.allclose(states[: np.argmax(high) + 1, 0], start[0])  # a vertical lift first
     assert np.allclose(states[len(states) - 1 - np.argmax(high[::-1]) :, 0], c.pose[0])  # then down

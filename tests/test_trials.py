@@ -194,6 +194,26 @@ def test_study_rows_resume_and_workers(tmp_path) -> None:
         assert sum(1 for _ in csv.reader(f)) == 5
 
 
+def test_the_setup_checks_its_target_and_intended_grasp() -> None:
+    """``TrialSetup`` (also the tasks' episode setup): a target and its intended grasp on it, or
+    neither (untargeted: any object counts, which a trial cannot run on)."""
+    setup = setup_on(2)
+    assert setup.targeted and setup.setup_time_s > 0.0
+    grasps = setup.plan.bank.grasps
+    assert grasps[setup.intended].object_id == setup.target_object
+    other = next(k for k, g in enumerate(grasps) if g.object_id not in (setup.target_object, -1))
+    with pytest.raises(InvalidArgumentError, match="not the target"):
+        dataclasses.replace(setup, intended=other)
+    with pytest.raises(InvalidArgumentError, match="target_object"):
+        dataclasses.replace(setup, target_object=len(setup.scene.objects))
+    with pytest.raises(InvalidArgumentError, match="a target needs an intended grasp"):
+        dataclasses.replace(setup, intended=-1)
+    anything = TrialSetup.untargeted(setup.scene, setup.features, setup.plan, setup.seed)
+    assert (anything.target_object, anything.intended) == (-1, -1) and not anything.targeted
+    with pytest.raises(InvalidArgumentError, match="no target"):
+        run_trial(anything, "bayes", ScriptedOperator())
+
+
 def test_bad_study_and_trial_arguments() -> None:
     with pytest.raises(InvalidArgumentError, match="modes"):
         StudyConfig(modes=("manual", "psychic"))

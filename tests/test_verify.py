@@ -14,9 +14,9 @@ import pytest
 from conftest import generated
 
 import mjassist as mja
-from mjassist.grasping import grasps
-from mjassist.grasping.grasps import FINGERTIP_RADIUS_M, GraspCandidate, Method, Outcome
+from mjassist.grasping.grasps import GraspCandidate, Method, Outcome
 from mjassist.grasping.verify import verify_grasp, verify_grasps
+from mjassist.hands.hand import shipped_hand
 
 LIFT_M = 0.05
 
@@ -38,9 +38,11 @@ def make_scene(tmp_path_factory: pytest.TempPathFactory, *bodies: str) -> mja.Sc
 
 
 def pinch(x: float, z: float, theta: float, width: float, object_id: int = 0) -> GraspCandidate:
-    """A candidate whose fingertips touch faces ``width`` apart (aperture = width + 2 r)."""
+    """A candidate whose fingertips touch faces ``width`` apart (aperture = width + 2 r) for the
+    shipped gripper, the one of every scene here."""
+    r = shipped_hand().fingertip_radius_m
     return GraspCandidate(
-        np.array([x, z, theta]), width + 2 * FINGERTIP_RADIUS_M, np.zeros((2, 2)), 0.0, Method.KDE, object_id
+        np.array([x, z, theta]), width + 2 * r, np.zeros((2, 2)), 0.0, Method.KDE, object_id
     )
 
 
@@ -170,7 +172,7 @@ def test_generated_scene_box_grasps_are_verified_or_blocked() -> None:
             continue
         k = round(obj.pose[2] / (np.pi / 2))  # grip the pair of faces closest to vertical
         half = obj.size[0] if k % 2 == 0 else obj.size[1]
-        if 2 * half + 2 * FINGERTIP_RADIUS_M <= grasps.MAX_APERTURE_M:
+        if 2 * half + 2 * scene.hand.fingertip_radius_m <= scene.hand.max_aperture_m:
             cands.append(pinch(obj.pose[0], obj.pose[1], obj.pose[2] - k * np.pi / 2, 2 * half, obj.id))
     results = verify_grasps(scene, cands)
     outcomes = [c.verification.outcome for c in results if c.verification is not None]

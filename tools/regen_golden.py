@@ -13,6 +13,10 @@ them: the test then only says the frames did not change since.
 
 from __future__ import annotations
 
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering; before mujoco is first imported
+
 import argparse
 import logging
 import sys
@@ -20,8 +24,6 @@ from pathlib import Path
 
 import matplotlib.image
 import numpy as np
-
-import mjassist  # noqa: F401  (before mujoco: it selects MUJOCO_GL=egl)
 
 TESTS = Path(__file__).resolve().parents[1] / "tests"
 sys.path.insert(0, str(TESTS))

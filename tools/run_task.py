@@ -12,6 +12,10 @@ one line and exit with 2.
 
 from __future__ import annotations
 
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering; before mujoco is first imported
+
 import argparse
 import json
 import logging

@@ -23,12 +23,13 @@ from enum import StrEnum
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from mjassist.arrays import FloatArray
 from mjassist.assistance.trajectory import TrajectoryBank
 from mjassist.checks import brief as _brief
 from mjassist.checks import real as _real
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
+from mjassist.geometry.space import SE2
 
-FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 PHASE_WINDOW = 4  # waypoints searched either side of the last phase (the user moves ~1 per step)
@@ -83,6 +84,11 @@ def checked_velocity(velocity: ArrayLike, name: str = "user velocity") -> FloatA
     return arr
 
 
+# The bayes likelihood exp(-beta cost) per control step. The cost is dominated by the squared
+# velocity mismatch (m/s)^2 with R = 1: a candidate whose velocity differs from the user's by
+# 0.05 m/s (half the keypad's 0.1 m/s) costs 0.0025 and loses a factor e of belief each step.
+BELIEF_BETA = 400.0
+
 class IntentMode(StrEnum):
     PAPER = "paper"
     GREEDY = "greedy"
@@ -121,7 +127,7 @@ class IntentEstimate:
     """One step's estimate over m candidates: ``costs`` (m,), ``belief`` (m,) (one-hot of the
     selection for the greedy modes), ``selected`` (-1 for none), ``phase`` (m,) waypoint index,
     ``steps_to_go`` (m,), ``distance_m`` (m,) from the prediction to each phase waypoint and
-    ``offset`` (m,) that displacement itself, prediction minus waypoint, as x + i z (m)."""
+    ``offset`` (m, 2) that displacement itself, prediction minus waypoint, (x, z) in m."""
 
     costs: FloatArray
     belief: FloatArray
@@ -129,7 +135,7 @@ class IntentEstimate:
     phase: IntArray
     steps_to_go: IntArray
     distance_m: FloatArray
-    offset: NDArray[np.complex128]
+    offset: FloatArray
 
 
 class IntentEstimator:
@@ -141,7 +147,7 @@ class IntentEstimator:
         mode: IntentMode | str = IntentMode.GREEDY,
         *,
         cost: SelectionCost | None = None,
-        beta: float = 400.0,
+        beta: float = BELIEF_BETA,
         cap: float = 0.99,
         idle_relax: float = 0.02,
         hysteresis: float = 0.2,
@@ -162,12 +168,12 @@ class IntentEstimator:
         self.beta, self.cap, self.idle_relax, self.hysteresis = beta, cap, idle_relax, hysteresis
         m = len(bank)
         self._rows = np.arange(m)
-        self._xz = np.ascontiguousarray(bank.states[..., :2])
+        self._xz = np.ascontiguousarray(SE2.translation(bank.states))
         self._last = np.maximum(bank.lengths - 1, 0)
         self._offsets = np.arange(-PHASE_WINDOW, PHASE_WINDOW + 1)
         t = bank.states.shape[1]
         self._base = self._rows * t
-        self._theta = bank.states[..., 2].ravel().copy()
+        self._theta = SE2.angle(bank.states).ravel()
         # Positions and velocities as complex x + i z, padded by PAD copies of each end (the bank
         # already repeats a trajectory's last waypoint after its end), flattened: a window around
         # the phase is then one gather with no clipping, and this runs every control step.
@@ -206,7 +212,7 @@ class IntentEstimator:
         if len(bank) == 0:
             empty = np.zeros(0)
             none = np.zeros(0, np.int64)
-            return IntentEstimate(empty, empty, -1, none, none, empty, np.zeros(0, np.complex128))
+            return IntentEstimate(empty, empty, -1, none, none, empty, np.zeros((0, 2)))
         predicted = complex(pose[0] + user_velocity[0] * bank.dt_s, pose[1] + user_velocity[1] * bank.dt_s)
         d = self._p[self._window + self.phase[:, None]] - predicted
         d2 = np.square(d.real) + np.square(d.imag)
@@ -228,14 +234,16 @@ class IntentEstimator:
             pos, vel = pos * scale, vel * scale
         costs = pos + vel
         if c.theta_weight:
-            dtheta = np.angle(np.exp(1j * (pose[2] - self._theta[self.phase + self._base])))
+            dtheta = SE2.angle_difference(SE2.angle(pose), self._theta[self.phase + self._base])
             costs = costs + c.theta_weight * dtheta * dtheta
         if self.mode is IntentMode.BAYES:
             self._update_belief(costs, float(np.hypot(*user_velocity)) < IDLE_SPEED_M_S)
         else:
             self.selected = int(costs.argmin())
             self.belief = self._one_hot[self.selected]  # read-only rows: no copy per step
-        offset = -d[self._rows, best]
+        # The waypoints are searched as complex x + i z (one gather per window); what leaves the
+        # estimator is real: (m, 2) rows of (x, z), a view of the same numbers, not a copy.
+        offset = (-d[self._rows, best]).view(np.float64).reshape(-1, 2)
         return IntentEstimate(costs, self.belief, self.selected, self.phase, steps, np.sqrt(dist2), offset)
 
     def select(self, k: int) -> None:
@@ -266,7 +274,7 @@ class IntentEstimator:
 def check_options(
     *,
     cost: SelectionCost | None = None,
-    beta: float = 400.0,
+    beta: float = BELIEF_BETA,
     cap: float = 0.99,
     idle_relax: float = 0.02,
     hysteresis: float = 0.2,

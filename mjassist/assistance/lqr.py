@@ -22,13 +22,12 @@ import numbers
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from scipy.integrate import solve_ivp
 
+from mjassist.arrays import FloatArray
 from mjassist.checks import brief as _brief
 from mjassist.errors import InvalidArgumentError, InvalidTypeError, NumericalError
-
-FloatArray = NDArray[np.float64]
 
 MAX_GAIN_STEPS = 100_000  # gain table length: 4000 s at 25 Hz (reaches are a few hundred steps)
 

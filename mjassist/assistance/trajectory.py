@@ -8,13 +8,15 @@ candidate's ``open_aperture_m``. Schedules, tried in order until the open hand c
 MuJoCo (``Schedule``): LINEAR over the first leg; EARLY, done within ``EARLY_FRACTION`` of it;
 DOGLEG, via a point above the pre-grasp pose ``SKYLINE_CLEARANCE_M`` over the tallest object near
 the path (lifting straight up first if the start is lower), turning during the high traverse.
+The gripper's dimensions and aperture range are the scene's (``scene.hand``).
 """
 
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import StrEnum
 
 import mujoco
@@ -24,14 +26,10 @@ from numpy.typing import NDArray
 from mjassist.checks import real as _real
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
 from mjassist.geometry.se2 import wrap_angle
-from mjassist.grasping.grasps import (
-    FINGERTIP_RADIUS_M,
-    MAX_APERTURE_M,
-    MIN_APERTURE_M,
-    CollisionChecker,
-    GraspCandidate,
-)
+from mjassist.geometry.space import SE2
+from mjassist.grasping.grasps import CollisionChecker, GraspCandidate
 from mjassist.grasping.select import GraspSet
+from mjassist.hands.hand import Hand, shipped_hand
 from mjassist.scene.scene import Scene
 
 log = logging.getLogger(__name__)
@@ -45,11 +43,11 @@ REACH_SPEED_M_S = 0.1
 DEFAULT_PREGRASP_M = 0.05
 EARLY_FRACTION = 0.3  # EARLY reaches the grasp theta and aperture within this share of the first leg
 SKYLINE_CLEARANCE_M = 0.03  # DOGLEG: the hand's lowest point passes this far over the skyline
-# Farthest gripper point from the TCP (the palm's top corner, (0.06, 0.085) m in models/gripper.xml):
-# objects this close to the path in x count for the skyline, and it bounds how far any gripper
-# point moves when the hand turns by one radian.
-GRIPPER_REACH_M = 0.105
-PALM_CORNERS = np.array([[-0.06, 0.065], [0.06, 0.065], [-0.06, 0.085], [0.06, 0.085]])  # TCP frame (x, z)
+# The hand's reach (``Hand.reach_m``: its farthest point from the TCP, for the shipped gripper the
+# palm's top corner at 0.104 m) is rounded up to this, 0.105 m for the shipped gripper: objects this
+# close to the path in x count for the skyline, and it bounds how far any gripper point moves when
+# the hand turns by one radian.
+REACH_ROUNDING_M = 0.005
 CHECK_STEP_M = 5e-3  # between two checked poses no gripper point moves farther than this (as in grasps)
 
 
@@ -73,6 +71,7 @@ class TrajectoryBank:
     candidate_index: IntArray  # (m,) index into the grasps given to plan_trajectories
     grasps: tuple[GraspCandidate, ...]  # the m planned candidates, same order
     schedules: tuple[Schedule, ...] = ()  # (m,) the schedule that cleared each (empty if unknown)
+    hand: Hand = field(default_factory=shipped_hand, repr=False)  # the gripper planned for (the scene's)
 
     def __post_init__(self) -> None:
         m, T = self.apertures.shape
@@ -95,10 +94,11 @@ class TrajectoryBank:
         return np.arange(self.states.shape[1]) < self.lengths[:, None]
 
     @classmethod
-    def empty(cls, dt_s: float = CONTROL_DT_S) -> TrajectoryBank:
-        """A bank of no trajectories (m = 0, T = 1)."""
+    def empty(cls, dt_s: float = CONTROL_DT_S, hand: Hand | None = None) -> TrajectoryBank:
+        """A bank of no trajectories (m = 0, T = 1) for ``hand`` (default the shipped gripper)."""
         z = np.zeros
-        return cls(z((0, 1, 3)), z((0, 1, 2)), z((0, 1)), z(0, np.int64), dt_s, z(0, np.int64), ())
+        hand = shipped_hand() if hand is None else hand
+        return cls(z((0, 1, 3)), z((0, 1, 2)), z((0, 1)), z(0, np.int64), dt_s, z(0, np.int64), (), (), hand)
 
 
 @dataclass(frozen=True)
@@ -128,12 +128,13 @@ def _polyline(vertices: FloatArray, step_m: float) -> tuple[FloatArray, FloatArr
     return points, np.concatenate([[0.0], s])
 
 
-def _depth_below_tcp(thetas: FloatArray, aperture_m: float) -> float:
-    """How far (m) the gripper's lowest point lies below the TCP over ``thetas`` (k,)."""
+def _depth_below_tcp(hand: Hand, thetas: FloatArray, aperture_m: float) -> float:
+    """How far (m) the lowest point of ``hand`` (palm corners, fingertips) lies below the TCP over
+    ``thetas`` (k,) with the fingers at ``aperture_m``."""
     tips = np.array([[-aperture_m / 2.0, 0.0], [aperture_m / 2.0, 0.0]])
-    pts = np.vstack([PALM_CORNERS, tips])
+    pts = np.vstack([hand.palm_corners_m, tips])
     z = np.sin(thetas)[:, None] * pts[:, 0] + np.cos(thetas)[:, None] * pts[:, 1]
-    z[:, -2:] -= FINGERTIP_RADIUS_M
+    z[:, -2:] -= hand.fingertip_radius_m
     return float(-z.min())
 
 
@@ -142,6 +143,8 @@ class _Planner:
 
     def __init__(self, scene: Scene, start: FloatArray, start_a: float, step_m: float, pre_m: float) -> None:
         self.scene, self.start, self.start_a, self.step, self.pre_m = scene, start, start_a, step_m, pre_m
+        self.hand = scene.hand
+        self.reach_m = math.ceil(self.hand.reach_m / REACH_ROUNDING_M) * REACH_ROUNDING_M
         self.checker = CollisionChecker(scene)
         self._data = scene.new_data()  # for naming what a colliding pose hit
         outlines = [b.outline_world() for b in scene.objects]
@@ -151,18 +154,20 @@ class _Planner:
 
     def build(self, c: GraspCandidate, kind: Schedule) -> tuple[FloatArray, FloatArray, int]:
         """(n, 3) states, (n,) apertures and the index of the pre-grasp waypoint."""
-        start, pre, dth = self.start, c.pregrasp_pose(self.pre_m), wrap_angle(c.pose[2] - self.start[2])
-        corners = [start[:2], pre[:2], c.pose[:2]]
+        start, pre = self.start, c.pregrasp_pose(self.pre_m)
+        dth = wrap_angle(SE2.angle(c.pose) - SE2.angle(start))
+        t_start, t_pre, t_grasp = SE2.translation(start), SE2.translation(pre), SE2.translation(c.pose)
+        corners = [t_start, t_pre, t_grasp]
         if kind is Schedule.DOGLEG:
-            turn = wrap_angle(start[2] + np.linspace(0.0, 1.0, 17) * dth)
-            reach = _depth_below_tcp(turn, max(self.start_a, c.open_aperture_m))
-            lo, hi = min(start[0], pre[0]) - GRIPPER_REACH_M, max(start[0], pre[0]) + GRIPPER_REACH_M
+            turn = wrap_angle(SE2.angle(start) + np.linspace(0.0, 1.0, 17) * dth)
+            reach = _depth_below_tcp(self.hand, turn, max(self.start_a, c.open_aperture_m))
+            lo, hi = min(start[0], pre[0]) - self.reach_m, max(start[0], pre[0]) + self.reach_m
             near = (self.x_hi >= lo) & (self.x_lo <= hi)
             skyline = float(self.top[near].max()) if near.any() else 0.0
             # Kept within the gripper's range: the collision check then decides whether that suffices.
             z_via = min(max(skyline + SKYLINE_CLEARANCE_M + reach, pre[1]), self.z_max)
             lift = [np.array([start[0], z_via])] if start[1] < z_via else []
-            corners = [start[:2], *lift, np.array([pre[0], z_via]), pre[:2], c.pose[:2]]
+            corners = [t_start, *lift, np.array([pre[0], z_via]), t_pre, t_grasp]
         xz, s = _polyline(np.array(corners), self.step)
         at = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(corners, axis=0), axis=1))])
         # The arc-length window [s0, s1] over which theta and aperture go from start to grasp values.
@@ -174,7 +179,8 @@ class _Planner:
         # An empty window (start at the pre-grasp pose): jump to the grasp values after the start.
         u = np.clip((s - s0) / (s1 - s0), 0.0, 1.0) if s1 - s0 > 1e-9 else (s > s0).astype(float)
         # Exact start and grasp values at the ends of the window, interpolated (wrapped) inside it.
-        theta = np.where(u >= 1.0, c.pose[2], np.where(u <= 0.0, start[2], wrap_angle(start[2] + u * dth)))
+        th0, th1 = SE2.angle(start), SE2.angle(c.pose)
+        theta = np.where(u >= 1.0, th1, np.where(u <= 0.0, th0, wrap_angle(th0 + u * dth)))
         a0, a1 = self.start_a, c.open_aperture_m
         aperture = np.where(u >= 1.0, a1, a0 + u * (a1 - a0))
         i_pre = int(np.searchsorted(s, at[-2] - 1e-12))
@@ -184,13 +190,15 @@ class _Planner:
         """Where the hand first collides between waypoints ``lo`` and ``hi`` (inclusive), or None.
         Consecutive waypoints are subdivided so no gripper point moves more than CHECK_STEP_M."""
         p, a = states[lo : hi + 1], apertures[lo : hi + 1]
-        delta = np.column_stack([np.diff(p[:, :2], axis=0), wrap_angle(np.diff(p[:, 2])), np.diff(a)])
-        move = np.hypot(delta[:, 0], delta[:, 1]) + GRIPPER_REACH_M * abs(delta[:, 2]) + abs(delta[:, 3])
+        delta = np.column_stack(
+            [np.diff(SE2.translation(p), axis=0), wrap_angle(np.diff(SE2.angle(p))), np.diff(a)]
+        )
+        move = np.hypot(delta[:, 0], delta[:, 1]) + self.reach_m * abs(delta[:, 2]) + abs(delta[:, 3])
         k = np.maximum(np.ceil(move / CHECK_STEP_M), 1).astype(np.int64)
         seg = np.repeat(np.arange(len(k)), k)
         frac = (np.arange(k.sum()) - np.repeat(np.cumsum(k) - k, k)) / np.repeat(k, k)
         poses = np.vstack([p[seg] + frac[:, None] * delta[seg, :3], p[-1:]])
-        poses[:, 2] = wrap_angle(poses[:, 2])
+        poses = SE2.normalize(poses)
         ap = np.append(a[seg] + frac * delta[seg, 3], a[-1])
         where = np.append(seg + frac, len(p) - 1) + lo
         for pose, aperture, w in zip(poses, ap, where, strict=True):
@@ -229,9 +237,10 @@ def _start(scene: Scene, start_pose: object, start_aperture_m: object) -> tuple[
         raise InvalidArgumentError(f"start_pose must be 3 finite numbers (x, z, theta); got {start_pose!r}")
     if not -np.pi < start[2] <= np.pi:
         start[2] = wrap_angle(start[2])
+    lo, hi = scene.hand.aperture_range_m
     if start_aperture_m is None:
-        return start, float(np.clip(scene.gripper.aperture(settled), MIN_APERTURE_M, MAX_APERTURE_M))
-    return start, _real("start_aperture_m", start_aperture_m, MIN_APERTURE_M, MAX_APERTURE_M)
+        return start, float(np.clip(scene.gripper.aperture(settled), lo, hi))
+    return start, _real("start_aperture_m", start_aperture_m, lo, hi)
 
 
 def plan_trajectories(
@@ -247,7 +256,9 @@ def plan_trajectories(
     """A collision-free reach trajectory to each candidate that has one, and why the others have none.
 
     ``start_pose`` (3,) (x, z, theta) m and rad and ``start_aperture_m`` default to the gripper's in
-    the scene's settled state; the start theta is wrapped to (-pi, pi]."""
+    the scene's settled state (the aperture within the hand's range); the start theta is wrapped
+    to (-pi, pi]. ``speed_m_s`` at most the hand's top servo speed. The candidates must be grasps
+    of the scene's hand (``GraspCandidate.hand == scene.hand``)."""
     if not isinstance(scene, Scene):
         raise InvalidTypeError(f"scene must be a Scene; got {type(scene).__name__}")
     if isinstance(grasps, str | bytes) or not hasattr(grasps, "__iter__"):
@@ -256,12 +267,17 @@ def plan_trajectories(
     for i, c in enumerate(cands):
         if not isinstance(c, GraspCandidate):
             raise InvalidTypeError(f"grasps[{i}] must be a GraspCandidate; got {type(c).__name__}")
-    speed = _real("speed_m_s", speed_m_s, 0.0, 0.5, lo_open=True)
+        if c.hand != scene.hand:
+            raise InvalidArgumentError(
+                f"grasps[{i}] is a grasp of another hand than the scene's; make candidates for "
+                f"scene.hand (GraspCandidate(..., hand=scene.hand))"
+            )
+    speed = _real("speed_m_s", speed_m_s, 0.0, scene.hand.max_speed_mps, lo_open=True)
     dt = _real("dt_s", dt_s, 0.002, 0.2)
     pre_m = _real("pregrasp_distance_m", pregrasp_distance_m, 0.0, 0.2)
     start, start_a = _start(scene, start_pose, start_aperture_m)
     if not cands:
-        return TrajectoryBank.empty(dt), ()
+        return TrajectoryBank.empty(dt, scene.hand), ()
 
     planner = _Planner(scene, start, start_a, speed * dt, pre_m)
     plans: list[tuple[int, Schedule, FloatArray, FloatArray]] = []
@@ -290,15 +306,18 @@ def plan_trajectories(
     log.info("planned %d of %d reach trajectories", len(plans), len(cands))
     for r in rejections:
         log.debug("candidate %d rejected: %s", r.candidate_index, r.reason)
-    return _bank(plans, cands, dt), tuple(rejections)
+    return _bank(plans, cands, dt, scene.hand), tuple(rejections)
 
 
 def _bank(
-    plans: list[tuple[int, Schedule, FloatArray, FloatArray]], cands: tuple[GraspCandidate, ...], dt: float
+    plans: list[tuple[int, Schedule, FloatArray, FloatArray]],
+    cands: tuple[GraspCandidate, ...],
+    dt: float,
+    hand: Hand,
 ) -> TrajectoryBank:
     """Pad the planned (index, schedule, states, apertures) to a common length; arrays read-only."""
     if not plans:
-        return TrajectoryBank.empty(dt)
+        return TrajectoryBank.empty(dt, hand)
     # >= 2 waypoints unless start, pre-grasp and grasp coincide: then the one is repeated.
     padded = [(s, a) if len(s) >= 2 else (np.vstack([s, s]), np.append(a, a)) for _, _, s, a in plans]
     lengths = np.array([len(s) for s, _ in padded], dtype=np.int64)
@@ -306,11 +325,12 @@ def _bank(
     states = np.stack([np.vstack([s, np.repeat(s[-1:], T - len(s), 0)]) for s, _ in padded])
     apertures = np.stack([np.append(a, np.repeat(a[-1], T - len(a))) for _, a in padded])
     velocities = np.zeros((len(padded), T, 2))
-    velocities[:, :-1] = np.diff(states[..., :2], axis=1) / dt  # zero across the padding by construction
+    # Zero across the padding by construction.
+    velocities[:, :-1] = np.diff(SE2.translation(states), axis=1) / dt
     index = np.array([p[0] for p in plans], dtype=np.int64)
     for arr in (states, velocities, apertures, lengths, index):
         arr.flags.writeable = False
     grasps = tuple(cands[p[0]] for p in plans)
     return TrajectoryBank(
-        states, velocities, apertures, lengths, dt, index, grasps, tuple(p[1] for p in plans)
+        states, velocities, apertures, lengths, dt, index, grasps, tuple(p[1] for p in plans), hand
     )

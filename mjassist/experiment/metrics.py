@@ -18,6 +18,8 @@ import numpy as np
 
 from mjassist.experiment.operators import STOP
 from mjassist.experiment.trial_log import TrialLog
+from mjassist.geometry import se2
+from mjassist.geometry.space import SE2
 
 OUTCOMES = ("success", "failed_grasp", "timeout")
 
@@ -50,8 +52,9 @@ def metrics(log: TrialLog) -> TrialMetrics:
     pressed = np.flatnonzero(log.key != STOP)
     first = int(pressed[0]) if len(pressed) else 0
     tcp = log.tcp_pose[end]
-    position_mm = 1e3 * float(np.hypot(*(tcp[:2] - log.intended_pose[:2])))
-    angle_deg = float(np.degrees(abs(math.remainder(float(tcp[2] - log.intended_pose[2]), 2.0 * math.pi))))
+    position_mm = 1e3 * float(SE2.translation_distance(tcp, log.intended_pose))
+    turn_rad = se2.wrap_angle_scalar(float(SE2.angle(tcp) - SE2.angle(log.intended_pose)))
+    angle_deg = float(np.degrees(abs(turn_rad)))
     keys = log.key[: end + 1]
     presses = int(np.sum((keys != STOP) & (keys != np.r_[STOP, keys[:-1]])))
     if log.mode == "manual" or log.intended < 0:

@@ -22,14 +22,14 @@ from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from mjassist.arrays import FloatArray
 from mjassist.checks import brief as _brief
 from mjassist.checks import real as _real
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
+from mjassist.geometry.space import SE2
 from mjassist.grasping.grasps import approach_axis
-
-FloatArray = NDArray[np.float64]
 
 KEYPAD_SPEED_M_S = 0.1  # 4 mm per 40 ms control step: at or below the 5 mm a step that works best
 KEYPAD_TURN_RAD_S = 1.0
@@ -68,7 +68,7 @@ def _array(name: str, value: object, shape: tuple[int, ...], want: str) -> Float
     if arr.shape != shape:
         raise InvalidArgumentError(f"{name} must be {want}; got shape {arr.shape}")
     arr = arr.astype(np.float64, copy=False)
-    if not np.all(np.isfinite(arr)) or np.abs(arr[:2]).max() > MAX_ABS_POSITION_M:
+    if not np.all(np.isfinite(arr)) or np.abs(SE2.translation(arr)).max() > MAX_ABS_POSITION_M:
         raise InvalidArgumentError(
             f"{name} must be {want}, |x|, |z| <= {MAX_ABS_POSITION_M:g} m; got {_brief(value)}"
         )
@@ -160,8 +160,8 @@ def best_key(delta: FloatArray) -> int:
 
 def aim_point(tcp: FloatArray, target: FloatArray, reached_above: bool) -> FloatArray:
     """Where a person aims: above the grasp along its approach axis first, then the grasp."""
-    above = target[:2] - APPROACH_OFFSET_M * approach_axis(target[2])
-    return target[:2] if reached_above else above
+    grasp = SE2.translation(target)
+    return grasp if reached_above else grasp - APPROACH_OFFSET_M * approach_axis(SE2.angle(target))
 
 
 class Operator:
@@ -204,11 +204,12 @@ class ScriptedOperator(Operator):
     def act(self, obs: Observation) -> KeyInput:
         obs = _observation(obs)
         aim = aim_point(obs.tcp_pose, self._target, self._above)
-        delta = aim - obs.tcp_pose[:2]
+        tcp = SE2.translation(obs.tcp_pose)
+        delta = aim - tcp
         dist = float(np.hypot(*delta))
         if not self._above and dist < 0.006:
             self._above = True
-            delta = self._target[:2] - obs.tcp_pose[:2]
+            delta = SE2.translation(self._target) - tcp
             dist = float(np.hypot(*delta))
         if self._above and dist < self.stop_m:
             self.velocity = np.zeros(2)
@@ -321,13 +322,13 @@ class SimulatedParticipant(Operator):
     def _decide(self, tcp: FloatArray, now: float) -> KeyInput:
         p = self.params
         aim = aim_point(tcp, self._target, self._above)
-        true_delta = aim - tcp[:2]
+        true_delta = aim - SE2.translation(tcp)
         dist = float(np.hypot(*true_delta))
         delta = true_delta + self.rng.normal(0.0, p.noise_base_m + p.noise_frac * dist, 2)
         seen = float(np.hypot(*delta))
         turn = 0
         if self.manual:
-            err = float(np.angle(np.exp(1j * (self._target[2] - tcp[2]))))
+            err = float(SE2.angle_difference(SE2.angle(self._target), SE2.angle(tcp)))
             turn = int(np.sign(err)) if abs(err) > p.turn_tol_rad else 0
             self._release[1] = now + self._hold(abs(err) / KEYPAD_TURN_RAD_S) if turn else np.inf
         if not self._above and seen < max(0.006, p.stop_m):

@@ -11,11 +11,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from mjassist.arrays import FloatArray
 from mjassist.assistance.plan import AssistancePlan
 from mjassist.perception.features import SurfaceFeatures
 from mjassist.scene.scene import Scene
 
-FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 EVENT_KINDS = (

@@ -12,13 +12,14 @@ that need finite poses check them where they enter.
 
 from __future__ import annotations
 
-import numpy as np
-from numpy.typing import ArrayLike, NDArray
+import math
 
+import numpy as np
+from numpy.typing import ArrayLike
+
+from mjassist.arrays import FloatArray
 from mjassist.checks import brief as _brief
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
-
-FloatArray = NDArray[np.float64]
 
 
 def _as_real(value: ArrayLike, name: str) -> FloatArray:
@@ -48,6 +49,19 @@ def wrap_angle(theta_rad: ArrayLike) -> FloatArray:
     theta = _as_real(theta_rad, "theta_rad")
     wrapped = np.pi - np.mod(np.pi - theta, 2.0 * np.pi)
     return wrapped
+
+
+def angle_difference(theta_a_rad: ArrayLike, theta_b_rad: ArrayLike) -> FloatArray:
+    """The signed angle from b to a, in [-pi, pi] (rad): ``atan2(sin d, cos d)`` of d = a - b,
+    the form every distance between planar orientations uses. Broadcasts."""
+    d = np.asarray(theta_a_rad, dtype=np.float64) - np.asarray(theta_b_rad, dtype=np.float64)
+    return np.angle(np.exp(1j * d))
+
+
+def wrap_angle_scalar(theta_rad: float) -> float:
+    """One angle wrapped to [-pi, pi] by the exact IEEE remainder: the cheap form for a Python
+    float in a control loop (it and ``angle_difference`` may differ in the last bit)."""
+    return math.remainder(theta_rad, 2.0 * math.pi)
 
 
 def _as_pose(pose: ArrayLike, name: str) -> FloatArray:

@@ -15,12 +15,14 @@ import numpy as np
 
 from mjassist.grasping.closing import closing_contacts, cone_angles
 from mjassist.grasping.generate import DEFAULT_FRICTION, DEFAULT_SAMPLES, as_generator, check_common, finish
-from mjassist.grasping.grasps import DEFAULT_MAX_TILT_RAD, FINGERTIP_RADIUS_M, Method, tilt_ok
+from mjassist.grasping.grasps import DEFAULT_MAX_TILT_RAD, Method, tilt_ok
 from mjassist.grasping.select import DEFAULT_MAX_CANDIDATES, GraspSet, Proposals, proposals_from_lines, select
+from mjassist.hands.hand import Hand
 from mjassist.perception.features import SurfaceFeatures
 from mjassist.scene.scene import Scene
 
-NEAR_WINDOW_M = (FINGERTIP_RADIUS_M - 0.001, FINGERTIP_RADIUS_M + 0.001)  # the picked feature itself
+# The near contact is the picked feature itself: sought within this of one fingertip radius.
+NEAR_SLACK_M = 0.001
 
 
 def antipodal_proposals(
@@ -31,8 +33,10 @@ def antipodal_proposals(
     max_tilt_rad: float,
     friction: float,
     counts: dict[str, int],
+    hand: Hand,
 ) -> Proposals:
-    """Sample ``n_samples`` feature-and-direction pairs and keep the antipodal, upright ones."""
+    """Sample ``n_samples`` feature-and-direction pairs and keep the antipodal, upright ones, as
+    grasps of ``hand`` (its fingertip radius and aperture range)."""
     if len(features) == 0:
         return Proposals.empty()
     cone = np.arctan(friction)
@@ -47,15 +51,19 @@ def antipodal_proposals(
     upright = left_ok | right_ok
     counts["tilt"] = int((~upright).sum())
     i, d, near_is_left = i[upright], d[upright], left_ok[upright]
-    origins = features.points[i] - FINGERTIP_RADIUS_M * d
-    hits = closing_contacts(features, origins, d, near_window_m=NEAR_WINDOW_M)
+    radius = hand.fingertip_radius_m
+    origins = features.points[i] - radius * d
+    near_window = (radius - NEAR_SLACK_M, radius + NEAR_SLACK_M)
+    hits = closing_contacts(features, origins, d, hand=hand, near_window_m=near_window)
     counts["no_facing_surface"] = int((~hits.found).sum())
     angles = cone_angles(features, hits, d)
     antipodal = hits.found & np.all(angles <= cone, axis=1)
     counts["friction_cone"] = int((hits.found & ~antipodal).sum())
     quality = np.cos(np.max(angles[antipodal], axis=1))
     k = antipodal
-    return proposals_from_lines(origins[k], d[k], hits.near_s[k], hits.far_s[k], near_is_left[k], quality)
+    return proposals_from_lines(
+        origins[k], d[k], hits.near_s[k], hits.far_s[k], near_is_left[k], quality, hand=hand
+    )
 
 
 def antipodal_grasps(
@@ -79,7 +87,13 @@ def antipodal_grasps(
     t0 = time.perf_counter()
     counts: dict[str, int] = {}
     proposals = antipodal_proposals(
-        features, rng, n_samples=n_samples, max_tilt_rad=max_tilt_rad, friction=friction, counts=counts
+        features,
+        rng,
+        n_samples=n_samples,
+        max_tilt_rad=max_tilt_rad,
+        friction=friction,
+        counts=counts,
+        hand=scene.hand,
     )
     candidates, selected = select(
         scene, features, proposals, Method.ANTIPODAL, max_candidates=max_candidates, max_checks=max_checks

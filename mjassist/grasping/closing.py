@@ -6,7 +6,8 @@ unit ``direction`` toward where the other fingertip will be. Features within ``w
 line count as on it. The near contact is the feature on the line facing back along it (its
 normal opposes the direction) closest to where the fingertip's surface would touch; the far
 contact is the first feature beyond it facing forward (its normal along the direction), within
-the gripper's stroke.
+the gripper's stroke. The fingertip radius, the stroke and the palm's height come from the
+``Hand`` passed in (the scene's).
 """
 
 from __future__ import annotations
@@ -17,7 +18,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
-from mjassist.grasping.grasps import FINGERTIP_RADIUS_M, MAX_APERTURE_M, MIN_APERTURE_M, OPENING_MARGIN_M
+from mjassist.grasping.grasps import OPENING_MARGIN_M
+from mjassist.hands.hand import Hand
 from mjassist.perception.features import SurfaceFeatures
 
 FloatArray = NDArray[np.float64]
@@ -25,9 +27,8 @@ IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
 
 LINE_WIDTH_M = 0.002  # a feature this close to the line is on it (the scan's point spacing ~1 mm)
-FACING_COS = np.cos(np.deg2rad(70.0))
-NOTCH_HEIGHT_M = 0.065  # the palm's underside above the TCP: what the fingers can wrap
-NOTCH_FACE_MARGIN_M = 0.003  # a face "faces" the line if its normal is within 70 deg
+FACING_COS = np.cos(np.deg2rad(70.0))  # a face "faces" the line if its normal is within 70 deg
+NOTCH_FACE_MARGIN_M = 0.003  # sensed points this close (along the closing axis) to a contact are on its face
 
 
 @dataclass(frozen=True)
@@ -47,16 +48,17 @@ def closing_contacts(
     origins: FloatArray,
     directions: FloatArray,
     *,
+    hand: Hand,
     near_window_m: tuple[float, float] = (-0.01, 0.02),
     width_m: float = LINE_WIDTH_M,
 ) -> ClosingContacts:
     """Contacts along lines ``origins`` (m, 2) + s ``directions`` (m, 2, unit).
 
-    The near contact is sought with s in ``near_window_m`` (nearest to s = fingertip radius, where
-    a fingertip centred at the origin would touch); the far one beyond it, no farther than the
-    largest aperture allows (and no nearer than the smallest). Candidate features come from a
-    k-d tree ball around each searched stretch of line, so the cost grows with the features near
-    the lines, not with all of them."""
+    The near contact is sought with s in ``near_window_m`` (nearest to s = ``hand``'s fingertip
+    radius, where a fingertip centred at the origin would touch); the far one beyond it, no
+    farther than the hand's largest aperture allows (and no nearer than its smallest). Candidate
+    features come from a k-d tree ball around each searched stretch of line, so the cost grows
+    with the features near the lines, not with all of them."""
     m = len(origins)
     found = np.zeros(m, bool)
     near_s, far_s = np.full(m, np.nan), np.full(m, np.nan)
@@ -69,11 +71,12 @@ def closing_contacts(
         features, tree, origins, directions, (lo + hi) / 2, (hi - lo) / 2, width_m
     )
     ok = np.flatnonzero((facing <= -FACING_COS) & (s >= lo) & (s <= hi))
-    k = ok[_first_index(line[ok], np.abs(s[ok] - FINGERTIP_RADIUS_M))]
+    radius, (min_aperture, max_aperture) = hand.fingertip_radius_m, hand.aperture_range_m
+    k = ok[_first_index(line[ok], np.abs(s[ok] - radius))]
     near[line[k]], near_s[line[k]] = feat[k], s[k]
     has_near = np.flatnonzero(near >= 0)
-    max_gap = MAX_APERTURE_M - 2.0 * FINGERTIP_RADIUS_M - 2.0 * OPENING_MARGIN_M
-    min_gap = MIN_APERTURE_M - 2.0 * FINGERTIP_RADIUS_M
+    max_gap = max_aperture - 2.0 * radius - 2.0 * OPENING_MARGIN_M
+    min_gap = min_aperture - 2.0 * radius
     o = origins[has_near] + near_s[has_near, None] * directions[has_near]
     line, feat, gap, facing = _on_line(
         features, tree, o, directions[has_near], (min_gap + max_gap) / 2.0, (max_gap - min_gap) / 2.0, width_m
@@ -137,9 +140,10 @@ def cone_angles(features: SurfaceFeatures, contacts: ClosingContacts, directions
     return out
 
 
-def enclosure_notch_m(features: SurfaceFeatures, contacts: FloatArray, theta: float) -> float:
+def enclosure_notch_m(features: SurfaceFeatures, contacts: FloatArray, theta: float, *, hand: Hand) -> float:
     """How deep (m) the sensed surface between two contacts (2, 2) dips below its convex cap,
-    on the hand's side of the closing line of a hand at angle ``theta``.
+    on the hand's side of the closing line of a hand at angle ``theta``, up to the height of
+    ``hand``'s palm underside (what the fingers can wrap).
 
     One convex object shows a convex profile between its contacts; two touching objects show a
     notch at their seam. The sensor cannot see the touching faces, so this is the only sign that
@@ -152,7 +156,7 @@ def enclosure_notch_m(features: SurfaceFeatures, contacts: FloatArray, theta: fl
     h_line = float((contacts[1] - contacts[0]) @ u)
     # Points on the contact faces themselves scatter in t by the sensing noise; leave them out.
     inner = (t > NOTCH_FACE_MARGIN_M) & (t < span - NOTCH_FACE_MARGIN_M)
-    between = inner & (h > min(0.0, h_line) - 0.002) & (h < NOTCH_HEIGHT_M)
+    between = inner & (h > min(0.0, h_line) - 0.002) & (h < hand.palm_bottom_m)
     if not between.any():
         return 0.0
     pts = np.vstack([[0.0, 0.0], np.column_stack([t[between], h[between]]), [span, h_line]])

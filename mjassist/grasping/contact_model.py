@@ -5,6 +5,9 @@ For link L_i with pose l in the demonstration, every feature v_j = (p_j, theta_j
 object within ``cutoff_m`` of the link's surface contributes a contact with weight
 w_j = exp(-lambda d_j^2) (d_j its distance to the fingertip sphere), the link pose in the
 feature's frame z_j = v_j^-1 o l, and the feature's curvature r_j.
+
+The demonstrations are recorded with the shipped gripper (``shipped_hand()``): its fingertip
+radius is the link's, whatever hand the model is later queried for.
 """
 
 from __future__ import annotations
@@ -20,9 +23,10 @@ from mjassist.checks import real as _real
 from mjassist.datafile import data_path, load_npz, save_npz
 from mjassist.errors import DataFileError, InvalidArgumentError, InvalidTypeError
 from mjassist.geometry import se2
+from mjassist.geometry.space import SE2
 from mjassist.grasping.demo import Demonstration, load_demo
-from mjassist.grasping.grasps import FINGERTIP_RADIUS_M
 from mjassist.grasping.kde import MAX_ABS_CURVATURE_PER_M
+from mjassist.hands.hand import shipped_hand
 from mjassist.perception.features import SurfaceFeatures, scan
 
 FloatArray = NDArray[np.float64]
@@ -34,7 +38,7 @@ DEFAULT_CUTOFF_M = 0.01  # Kopicki et al.'s reference implementation
 CUTOFF_RANGE_M = (0.002, 0.05)
 MIN_CONTACTS = 3
 # A contact's link lies within the cut-off of the fingertip sphere around the feature: its
-# offset |z_j| is at most cutoff_m + FINGERTIP_RADIUS_M, up to this rounding.
+# offset |z_j| is at most cutoff_m + the demonstrating fingertip's radius, up to this rounding.
 _OFFSET_TOLERANCE_M = 1e-9
 
 
@@ -122,11 +126,12 @@ class ContactModel:
                     f"the {name} link has a contact {link.distance_m.max():.4g} m away, beyond the "
                     f"cut-off {cutoff} m"
                 )
-            offset = float(np.hypot(*link.link_in_feature[:, :2].T).max())
-            if offset > cutoff + FINGERTIP_RADIUS_M + _OFFSET_TOLERANCE_M:
+            offset = float(np.hypot(*SE2.translation(link.link_in_feature).T).max())
+            radius = shipped_hand().fingertip_radius_m
+            if offset > cutoff + radius + _OFFSET_TOLERANCE_M:
                 raise InvalidArgumentError(
                     f"the {name} link lies {offset:.4g} m from one of its contacts' features; it can be "
-                    f"at most cutoff_m + the fingertip radius = {cutoff + FINGERTIP_RADIUS_M:.4g} m"
+                    f"at most cutoff_m + the fingertip radius = {cutoff + radius:.4g} m"
                 )
 
     @classmethod
@@ -157,9 +162,13 @@ class ContactModel:
             scene = demo.scene()
             features = scan(scene)
             link_poses = demo.link_poses_on(scene.objects[0].pose)
+            radius = scene.hand.fingertip_radius_m
         else:
             link_poses = demo.link_poses
-        links = tuple(_link_contacts(features, link_poses[i], cutoff_m, lam, LINKS[i]) for i in range(2))
+            radius = shipped_hand().fingertip_radius_m
+        links = tuple(
+            _link_contacts(features, link_poses[i], cutoff_m, lam, LINKS[i], radius) for i in range(2)
+        )
         return cls(links=links, cutoff_m=cutoff_m, lambda_per_m2=lam, demo_name=demo.name)  # type: ignore[arg-type]
 
     def save(self, path: str | Path) -> Path:
@@ -202,10 +211,10 @@ class ContactModel:
 
 
 def _link_contacts(
-    features: SurfaceFeatures, link_pose: FloatArray, cutoff_m: float, lam: float, name: str
+    features: SurfaceFeatures, link_pose: FloatArray, cutoff_m: float, lam: float, name: str, radius_m: float
 ) -> LinkContacts:
-    """Features within ``cutoff_m`` of the fingertip sphere at ``link_pose`` (3,)."""
-    d = np.maximum(np.linalg.norm(features.points - link_pose[:2], axis=1) - FINGERTIP_RADIUS_M, 0.0)
+    """Features within ``cutoff_m`` of the fingertip sphere of radius ``radius_m`` at ``link_pose`` (3,)."""
+    d = np.maximum(np.linalg.norm(features.points - SE2.translation(link_pose), axis=1) - radius_m, 0.0)
     near = d <= cutoff_m
     if near.sum() < MIN_CONTACTS:
         raise InvalidArgumentError(

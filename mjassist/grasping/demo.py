@@ -10,6 +10,7 @@ The shipped demonstrations live in ``models/demos/<name>.npz`` (``tools/record_d
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,7 +23,9 @@ from mjassist.checks import real as _real
 from mjassist.datafile import data_path, load_npz, save_npz
 from mjassist.errors import DataFileError, InvalidArgumentError, InvalidTypeError, SimulationError
 from mjassist.geometry import se2
-from mjassist.grasping.grasps import FINGERTIP_RADIUS_M, MAX_APERTURE_M, MIN_APERTURE_M, fingertip_centres
+from mjassist.geometry.space import SE2
+from mjassist.grasping.grasps import fingertip_centres
+from mjassist.hands.hand import shipped_hand
 from mjassist.resources import models_dir
 from mjassist.scene.objects import PALETTE, PropSpec, ShapeKind, box_outline
 from mjassist.scene.physics import check_health
@@ -46,7 +49,7 @@ MAX_LIFT_M = 1.0
 CONSISTENCY_TOLERANCE_M = 1e-6
 DEMO_GRASP_HEIGHT = 0.6  # the pinch's height as a fraction of the box's height from the floor
 APPROACH_SPEED_M_S = 0.2
-LIFT_M = 0.03
+DEMO_LIFT_M = 0.03
 
 
 def _real_array(name: str, value: object, shape: tuple[int, ...]) -> FloatArray:
@@ -71,7 +74,8 @@ class Demonstration:
     and ``tcp_pose`` (3,) world (x, z, theta) at the grasp; ``aperture_m`` fingertip-centre
     distance there; ``link_poses`` (2, 3) left and right fingertip poses in the world (centre,
     theta of the hand); ``link_poses_in_box`` (2, 3) the same in the box's frame; ``lift_m`` how
-    far the box rose with the hand when the hold was tested."""
+    far the box rose with the hand when the hold was tested. Demonstrations are made with the
+    shipped gripper (``shipped_hand()``), whose aperture range ``aperture_m`` must lie in."""
 
     name: str
     box_half_size_m: FloatArray
@@ -103,14 +107,14 @@ class Demonstration:
             )
         if abs(float(self.box_pose[0])) > MAX_ABS_X_M:
             raise InvalidArgumentError(f"box_pose x must be within +-{MAX_ABS_X_M} m; got {self.box_pose[0]}")
-        _real("aperture_m", self.aperture_m, MIN_APERTURE_M, MAX_APERTURE_M, unit="m")
+        _real("aperture_m", self.aperture_m, *shipped_hand().aperture_range_m, unit="m")
         _real("lift_m", self.lift_m, 0.0, MAX_LIFT_M, unit="m")
         tol = CONSISTENCY_TOLERANCE_M
         on_box = se2.compose(self.box_pose, self.link_poses_in_box)
-        if np.abs(on_box[:, :2] - self.link_poses[:, :2]).max() > tol:
+        if np.abs(SE2.translation(on_box) - SE2.translation(self.link_poses)).max() > tol:
             raise InvalidArgumentError(
                 "link_poses must be box_pose o link_poses_in_box; they differ by "
-                f"{np.abs(on_box[:, :2] - self.link_poses[:, :2]).max():.3g} m"
+                f"{np.abs(SE2.translation(on_box) - SE2.translation(self.link_poses)).max():.3g} m"
             )
         gap = float(np.hypot(*(self.link_poses[1, :2] - self.link_poses[0, :2])))
         if abs(gap - float(self.aperture_m)) > tol:
@@ -118,9 +122,9 @@ class Demonstration:
                 f"the links are {gap:.6g} m apart but aperture_m is {self.aperture_m}; they must agree"
             )
         middle = 0.5 * (self.link_poses[0, :2] + self.link_poses[1, :2])
-        if np.abs(middle - self.tcp_pose[:2]).max() > tol:
+        if np.abs(middle - SE2.translation(self.tcp_pose)).max() > tol:
             raise InvalidArgumentError(
-                f"the TCP {self.tcp_pose[:2]} must lie midway between the links {middle}"
+                f"the TCP {SE2.translation(self.tcp_pose)} must lie midway between the links {middle}"
             )
 
     def box_prop(self) -> PropSpec:
@@ -202,7 +206,9 @@ def load_demo(name: str) -> Demonstration:
     return Demonstration.load(models_dir() / DEMO_DIR / f"{name}.npz")
 
 
-def _step_until(model, data, done, max_time_s: float) -> bool:
+def _step_until(
+    model: mujoco.MjModel, data: mujoco.MjData, done: Callable[[], bool], max_time_s: float
+) -> bool:
     t_end = data.time + max_time_s
     while data.time < t_end:
         mujoco.mj_step(model, data)
@@ -219,7 +225,7 @@ def record_pinch(
     name: str = "pinch",
 ) -> Demonstration:
     """Record a top-down pinch in physics: drop a box at x = 0, bring the open hand down over it
-    until the TCP is at ``grasp_height`` of the box's height, close, then lift ``LIFT_M``.
+    until the TCP is at ``grasp_height`` of the box's height, close, then lift ``DEMO_LIFT_M``.
 
     Raises SimulationError if the box does not rise with both fingertips on it."""
     if not (isinstance(box_half_size_m, tuple | list | np.ndarray) and len(box_half_size_m) == 2):
@@ -235,20 +241,20 @@ def record_pinch(
         raise InvalidArgumentError("name must be a non-empty str; got ''")
     prop = PropSpec(ShapeKind.BOX, np.array([w, h]), box_outline(w, h), PALETTE[0].copy())
     scene = Scene.from_props([prop], [(0.0, 0.0)], source=f"demo:{name}")
-    model, data, grip = scene.model, scene.new_data(), scene.gripper
+    model, data, grip, hand = scene.model, scene.new_data(), scene.gripper, scene.hand
     box = scene.objects[0]
     box_bottom = box.pose[1] - h
     target_z = box_bottom + 2.0 * h * grasp_height
-    aperture_open = 2.0 * w + 2.0 * FINGERTIP_RADIUS_M + 0.02
+    aperture_open = 2.0 * w + 2.0 * hand.fingertip_radius_m + 0.02
     grip.set_pose(data, np.array([box.pose[0], box_bottom + 2 * h + 0.03, 0.0]), aperture_open)
     mujoco.mj_forward(model, data)
-    _, vz, _, ap = grip.actuator_ids
+    _, vz, _, ap = hand.actuator_ids
     data.ctrl[vz] = -APPROACH_SPEED_M_S
     if not _step_until(model, data, lambda: data.qpos[grip.qpos_adr[1]] <= target_z, 1.0):
         raise SimulationError("the hand did not come down to the demonstrated grasp height")
     data.ctrl[vz] = 0.0
-    data.ctrl[ap] = MIN_APERTURE_M
-    tips = [model.geom(n).id for n in ("fingertip_left", "fingertip_right")]
+    data.ctrl[ap] = hand.min_aperture_m
+    tips = list(hand.fingertip_geom_ids)
     box_geoms = set(box.geom_ids)
 
     def touching() -> list[bool]:
@@ -265,11 +271,11 @@ def record_pinch(
     link_poses = np.concatenate([fingertip_centres(tcp, aperture), np.full((2, 1), tcp[2])], -1)
     z_before = box_pose[1]
     data.ctrl[vz] = APPROACH_SPEED_M_S
-    _step_until(model, data, lambda: data.qpos[grip.qpos_adr[1]] >= tcp[1] + LIFT_M, 1.0)
+    _step_until(model, data, lambda: data.qpos[grip.qpos_adr[1]] >= tcp[1] + DEMO_LIFT_M, 1.0)
     data.ctrl[vz] = 0.0
     _step_until(model, data, lambda: False, 0.1)
     lift = float(scene.object_poses(data)[0][1] - z_before)
-    if not (all(touching()) and lift > 0.8 * LIFT_M):
+    if not (all(touching()) and lift > 0.8 * DEMO_LIFT_M):
         raise SimulationError(f"the demonstrated pinch did not hold: box rose {lift * 1e3:.1f} mm")
     log.info("recorded %s: aperture %.4f m, lift %.1f mm", name, aperture, lift * 1e3)
     return Demonstration(

@@ -13,15 +13,25 @@ from __future__ import annotations
 
 import numbers
 import time
+from collections.abc import Sequence
 
 import numpy as np
 
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
+from mjassist.geometry.space import SE2
 from mjassist.grasping.closing import closing_contacts, cone_angles
 from mjassist.grasping.contact_model import ContactModel
-from mjassist.grasping.grasps import DEFAULT_MAX_TILT_RAD, Method, closing_axis, fingertip_centres, tilt_ok
+from mjassist.grasping.grasps import (
+    DEFAULT_MAX_TILT_RAD,
+    GraspCandidate,
+    Method,
+    closing_axis,
+    fingertip_centres,
+    tilt_ok,
+)
 from mjassist.grasping.query import DEFAULT_KERNELS, QueryDensity
 from mjassist.grasping.select import DEFAULT_MAX_CANDIDATES, GraspSet, Proposals, proposals_from_lines, select
+from mjassist.hands.hand import Hand
 from mjassist.perception.features import SurfaceFeatures
 from mjassist.scene.scene import Scene
 
@@ -59,20 +69,22 @@ def kde_proposals(
     max_tilt_rad: float,
     friction: float | None,
     counts: dict[str, int],
+    hand: Hand,
 ) -> Proposals:
-    """Sample half the link poses from each link's density and complete each to a grasp."""
+    """Sample half the link poses from each link's density and complete each to a grasp of
+    ``hand`` (its fingertip radius and aperture range)."""
     # The densities put most of their mass on hands that come from the side or below (a pinch
     # on a top face); sampling is cheap, so draw OVERSAMPLE times more and keep the upright.
     half = OVERSAMPLE * (n_samples // 2 + 1)
     links = np.concatenate([densities[0].sample(rng, half), densities[1].sample(rng, half)])
     is_left = np.arange(2 * half) < half
-    upright = np.flatnonzero(tilt_ok(links[:, 2], max_tilt_rad))
+    upright = np.flatnonzero(tilt_ok(SE2.angle(links), max_tilt_rad))
     counts["tilt"] = 2 * half - len(upright)
     take = np.sort(rng.permutation(upright)[:n_samples])
     links, is_left = links[take], is_left[take]
     # From the left fingertip the other lies along +closing axis; from the right, along -.
-    d = closing_axis(links[:, 2]) * np.where(is_left, 1.0, -1.0)[:, None]
-    hits = closing_contacts(features, links[:, :2], d)
+    d = closing_axis(SE2.angle(links)) * np.where(is_left, 1.0, -1.0)[:, None]
+    hits = closing_contacts(features, SE2.translation(links), d, hand=hand)
     counts["no_facing_surface"] = int((~hits.found).sum())
     keep = hits.found
     if friction is not None:
@@ -81,7 +93,9 @@ def kde_proposals(
         counts["friction_cone"] = int((keep & ~in_cone).sum())
         keep &= in_cone
     o, d, is_left = links[keep, :2], d[keep], is_left[keep]
-    p = proposals_from_lines(o, d, hits.near_s[keep], hits.far_s[keep], is_left, np.zeros(int(keep.sum())))
+    p = proposals_from_lines(
+        o, d, hits.near_s[keep], hits.far_s[keep], is_left, np.zeros(int(keep.sum())), hand=hand
+    )
     tips = fingertip_centres(p.poses, p.apertures_m)  # (m, 2, 2)
     links_lr = [np.concatenate([tips[:, k], p.poses[:, 2:]], -1) for k in range(2)]
     scores = densities[0].log_density(links_lr[0]) + densities[1].log_density(links_lr[1])
@@ -123,13 +137,19 @@ def generate_grasps(
         max_tilt_rad=max_tilt_rad,
         friction=friction,
         counts=counts,
+        hand=scene.hand,
     )
     candidates, selected = select(scene, features, proposals, Method.KDE, max_candidates=max_candidates)
     return finish(scene, candidates, Method.KDE, counts | selected, time.perf_counter() - t0, verify)
 
 
 def finish(
-    scene: Scene, candidates, method: Method, counts, generation_time_s: float, verify: bool
+    scene: Scene,
+    candidates: Sequence[GraspCandidate],
+    method: Method,
+    counts: dict[str, int],
+    generation_time_s: float,
+    verify: bool,
 ) -> GraspSet:
     """Wrap up a generator's output, executing every candidate in physics if asked."""
     t_verify = 0.0

@@ -10,22 +10,22 @@ hand moves in to reach the grasp, is (sin theta, -cos theta).
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import StrEnum
 
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from mjassist.errors import InvalidArgumentError
+from mjassist.errors import InvalidArgumentError, InvalidTypeError
+from mjassist.geometry import plane, se2
+from mjassist.geometry.space import SE2
+from mjassist.hands.hand import Hand, shipped_hand
 from mjassist.scene.scene import Scene
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
-FINGERTIP_RADIUS_M = 0.008
-MIN_APERTURE_M = 0.018  # the aperture actuator's range (fingertip centre distance), m
-MAX_APERTURE_M = 0.12
 OPENING_MARGIN_M = 0.004  # each finger stands this far off its contact before closing
 PENETRATION_TOLERANCE_M = 1e-3
 SWEEP_STEP_M = 5e-3  # approach sweeps check the open hand every 5 mm
@@ -69,7 +69,9 @@ class GraspCandidate:
     """One grasp. ``pose`` (3,) TCP (x, z, theta) in the world, m and rad; ``aperture_m`` the
     fingertip-centre distance with both tips touching; ``contacts`` (2, 2) left and right contact
     points (x, z), m; ``score`` higher is better (log density for KDE, quality for antipodal);
-    ``object_id`` the object the left fingertip would touch (evaluation only, -1 for none)."""
+    ``object_id`` the object the left fingertip would touch (evaluation only, -1 for none);
+    ``hand`` the gripper the grasp is for (the scene's, where candidates are generated; the
+    shipped gripper's by default): ``aperture_m`` must lie in its aperture range."""
 
     pose: FloatArray
     aperture_m: float
@@ -78,25 +80,30 @@ class GraspCandidate:
     method: Method
     object_id: int = -1
     verification: Verification | None = None
+    hand: Hand = field(default_factory=shipped_hand, repr=False)
 
     def __post_init__(self) -> None:
         if np.shape(self.pose) != (3,) or not np.all(np.isfinite(self.pose)):
             raise InvalidArgumentError(f"pose must be 3 finite numbers (x, z, theta); got {self.pose!r}")
         if np.shape(self.contacts) != (2, 2):
             raise InvalidArgumentError(f"contacts must have shape (2, 2); got {np.shape(self.contacts)}")
-        if not MIN_APERTURE_M <= self.aperture_m <= MAX_APERTURE_M:
-            raise InvalidArgumentError(
-                f"aperture_m must be in [{MIN_APERTURE_M}, {MAX_APERTURE_M}] m; got {self.aperture_m}"
-            )
+        if not isinstance(self.hand, Hand):
+            raise InvalidTypeError(f"hand must be a Hand; got {type(self.hand).__name__}")
+        lo, hi = self.hand.aperture_range_m
+        if not lo <= self.aperture_m <= hi:
+            raise InvalidArgumentError(f"aperture_m must be in [{lo}, {hi}] m; got {self.aperture_m}")
 
     @property
     def open_aperture_m(self) -> float:
-        """The aperture to approach with: each finger ``OPENING_MARGIN_M`` off its contact."""
-        return min(self.aperture_m + 2.0 * OPENING_MARGIN_M, MAX_APERTURE_M)
+        """The aperture to approach with: each finger ``OPENING_MARGIN_M`` off its contact, at most
+        the hand's widest."""
+        return min(self.aperture_m + 2.0 * OPENING_MARGIN_M, self.hand.max_aperture_m)
 
     def pregrasp_pose(self, distance_m: float) -> FloatArray:
         """(3,) the TCP pose ``distance_m`` back along the approach axis."""
-        return self.pose - distance_m * np.append(approach_axis(self.pose[2]), 0.0)
+        return SE2.with_translation(
+            self.pose, SE2.translation(self.pose) - distance_m * approach_axis(SE2.angle(self.pose))
+        )
 
     def with_verification(self, verification: Verification) -> GraspCandidate:
         return dataclasses.replace(self, verification=verification)
@@ -137,8 +144,9 @@ def fingertip_centres(pose: FloatArray, aperture_m: FloatArray | float) -> Float
     """(..., 2, 2) world (x, z) of the left and right fingertip centres for TCP ``pose`` (..., 3)."""
     pose = np.asarray(pose, float)
     half = 0.5 * np.asarray(aperture_m, float)[..., None]
-    c = closing_axis(pose[..., 2])
-    return np.stack([pose[..., :2] - half * c, pose[..., :2] + half * c], -2)
+    c = closing_axis(SE2.angle(pose))
+    xz = SE2.translation(pose)
+    return np.stack([xz - half * c, xz + half * c], -2)
 
 
 def tilt_ok(theta: FloatArray, max_tilt_rad: float) -> BoolArray:
@@ -146,7 +154,7 @@ def tilt_ok(theta: FloatArray, max_tilt_rad: float) -> BoolArray:
 
     The contact model has no notion of up; without this most samples come from below or the
     side and die in the (costlier) collision check against the floor and neighbours."""
-    return np.abs(np.angle(np.exp(1j * np.asarray(theta, float)))) <= max_tilt_rad
+    return np.abs(se2.angle_difference(theta, 0.0)) <= max_tilt_rad
 
 
 class CollisionChecker:
@@ -186,7 +194,7 @@ class CollisionChecker:
         pose = np.asarray(pose, float)
         n = max(2, int(np.ceil(distance_m / step_m)) + 1)
         travelled = np.linspace(0.0, distance_m, n)
-        axis = np.append(approach_axis(pose[2]), 0.0)
+        axis = np.append(approach_axis(SE2.angle(pose)), 0.0)
         for s in (travelled[-1], travelled[0], *travelled[1:-1]):
             depth = self.penetration_m(pose - (distance_m - s) * axis, aperture_m)
             if depth > self.tolerance_m:
@@ -217,7 +225,7 @@ def suppress_duplicates(
     order = np.argsort(-np.asarray(scores, float), kind="stable")
     p = poses[order]
     near = np.linalg.norm(p[:, None, :2] - p[None, :, :2], axis=-1) < min_distance_m
-    near &= np.abs(np.angle(np.exp(1j * (p[:, None, 2] - p[None, :, 2])))) < min_angle_rad
+    near &= SE2.rotation_distance(p[:, None], p[None, :]) < min_angle_rad
     alive = np.ones(len(p), bool)
     keep: list[int] = []
     for i in range(len(p)):
@@ -236,15 +244,15 @@ def label_object(scene: Scene, data: mujoco.MjData, pose: FloatArray, aperture_m
     from mjassist.scene.objects import OBJECT_GROUP
 
     left = fingertip_centres(pose, aperture_m)[0]
-    c = closing_axis(pose[2])
+    c = closing_axis(SE2.angle(pose))
     geomgroup = np.zeros(6, np.uint8)
     geomgroup[OBJECT_GROUP] = 1
     geomid = np.array([-1], np.int32)
     dist = mujoco.mj_ray(
         scene.model,
         data,
-        np.array([left[0], 0.0, left[1]]),
-        np.array([c[0], 0.0, c[1]]),
+        plane.to_world(left),
+        plane.to_world(c),
         geomgroup,
         1,
         -1,

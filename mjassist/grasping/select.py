@@ -10,26 +10,23 @@ penetrate the scene in MuJoCo, and labels each kept grasp with the object its fi
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
+from mjassist.geometry.space import SE2
 from mjassist.grasping.closing import enclosure_notch_m
-from mjassist.grasping.grasps import (
-    FINGERTIP_RADIUS_M,
-    CollisionChecker,
-    GraspCandidate,
-    Method,
-    label_object,
-)
+from mjassist.grasping.grasps import CollisionChecker, GraspCandidate, Method, label_object
+from mjassist.hands.hand import Hand
 from mjassist.perception.features import SurfaceFeatures
 from mjassist.scene.scene import Scene
 
 FloatArray = NDArray[np.float64]
 
 DEFAULT_MAX_CANDIDATES = 40
-DEFAULT_PREGRASP_M = 0.03
+CHECK_PREGRASP_M = 0.03  # the pre-grasp checked for collision when selecting (the reach plans 5 cm)
 DUPLICATE_DISTANCE_M = 0.01
 DUPLICATE_ANGLE_RAD = np.deg2rad(15.0)
 MAX_NOTCH_M = 0.004  # a dip this deep between the contacts: probably two objects side by side
@@ -71,7 +68,7 @@ class GraspSet:
     def __len__(self) -> int:
         return len(self.candidates)
 
-    def __iter__(self):
+    def __iter__(self) -> Iterator[GraspCandidate]:
         return iter(self.candidates)
 
     def __getitem__(self, i: int) -> GraspCandidate:
@@ -103,14 +100,15 @@ def select(
     method: Method,
     *,
     max_candidates: int = DEFAULT_MAX_CANDIDATES,
-    pregrasp_distance_m: float = DEFAULT_PREGRASP_M,
+    pregrasp_distance_m: float = CHECK_PREGRASP_M,
     max_checks: int | None = None,
 ) -> tuple[list[GraspCandidate], dict[str, int]]:
     """Best-first greedy selection; returns the candidates and counts of what was dropped.
 
     At most ``max_checks`` proposals (default ``MAX_CHECKS_PER_CANDIDATE * max_candidates``) are
     collision-checked: in clutter most of the ranking can collide, and each check sweeps the
-    approach."""
+    approach. Candidates are made for ``scene.hand``: their apertures must lie in its range."""
+    hand = scene.hand
     counts = {"proposed": len(proposals), "duplicate": 0, "notch": 0, "collision": 0, "checked": 0}
     finite = np.isfinite(proposals.scores)
     counts["no_density"] = int((~finite).sum())
@@ -125,16 +123,18 @@ def select(
             break
         pose = p.poses[i]
         if len(kept_poses):
-            dp = np.linalg.norm(kept_poses[:, :2] - pose[:2], axis=1)
-            da = np.abs(np.angle(np.exp(1j * (kept_poses[:, 2] - pose[2]))))
+            dp = np.linalg.norm(SE2.translation(kept_poses) - SE2.translation(pose), axis=1)
+            da = SE2.rotation_distance(kept_poses, pose)
             if np.any((dp < DUPLICATE_DISTANCE_M) & (da < DUPLICATE_ANGLE_RAD)):
                 counts["duplicate"] += 1
                 continue
-        if enclosure_notch_m(features, p.contacts[i], pose[2]) > MAX_NOTCH_M:
+        if enclosure_notch_m(features, p.contacts[i], float(SE2.angle(pose)), hand=hand) > MAX_NOTCH_M:
             counts["notch"] += 1
             continue
         counts["checked"] += 1
-        probe = GraspCandidate(p.poses[i], float(p.apertures_m[i]), p.contacts[i], float(p.scores[i]), method)
+        probe = GraspCandidate(
+            p.poses[i], float(p.apertures_m[i]), p.contacts[i], float(p.scores[i]), method, hand=hand
+        )
         opened = probe.open_aperture_m
         if checker.first_collision(pose, opened, pregrasp_distance_m) is not None:
             counts["collision"] += 1
@@ -150,6 +150,7 @@ def select(
             float(p.scores[i]),
             method,
             object_id=label_object(scene, data, p.poses[i], float(p.apertures_m[i])),
+            hand=hand,
         )
         for i in kept
     ]
@@ -164,14 +165,17 @@ def proposals_from_lines(
     far_s: FloatArray,
     near_is_left: NDArray[np.bool_],
     scores: FloatArray,
+    *,
+    hand: Hand,
 ) -> Proposals:
     """Grasps whose fingertips touch at ``origins + s directions`` for s = near_s and far_s
-    (all (m,) / (m, 2)): the near fingertip's centre sits a radius before the near contact,
-    the far one's a radius beyond the far contact; the TCP is midway between them."""
+    (all (m,) / (m, 2)): the near fingertip's centre sits a radius (``hand``'s) before the near
+    contact, the far one's a radius beyond the far contact; the TCP is midway between them."""
+    radius = hand.fingertip_radius_m
     near_pt = origins + near_s[:, None] * directions
     far_pt = origins + far_s[:, None] * directions
-    near_c = near_pt - FINGERTIP_RADIUS_M * directions
-    far_c = far_pt + FINGERTIP_RADIUS_M * directions
+    near_c = near_pt - radius * directions
+    far_c = far_pt + radius * directions
     left_c = np.where(near_is_left[:, None], near_c, far_c)
     right_c = np.where(near_is_left[:, None], far_c, near_c)
     closing = right_c - left_c

@@ -8,12 +8,14 @@ Procedure (a fresh ``MjData`` per candidate; the ``Scene`` is never touched):
    the approach axis (vx/vz servos: feed-forward plus a P loop; theta and aperture held by their
    position servos). COLLISION_ON_APPROACH if a gripper geom penetrates anything beyond tolerance,
    any object moves, the hand is pushed off its path, or it does not reach the grasp pose.
-3. Close: aperture target ``aperture_m - 0.05`` m (the full 10 N grip at the predicted width, or
-   the servo's minimum) until the fingers stop. NO_CONTACT unless both fingertips touch one object.
+3. Close: aperture target ``aperture_m - hand.full_grip_offset_m`` (0.05 m for the shipped
+   gripper: the full 10 N grip at the predicted width), or the servo's minimum, until the fingers
+   stop. NO_CONTACT unless both fingertips touch one object.
 4. Lift: the same profile straight up by ``lift_m``, then a short hold. VERIFIED if that object rose
    by ``min_rise_fraction * lift_m`` with both fingertips still on it, else SLIPPED.
 
-Non-finite state or any MuJoCo warning at any point is UNSTABLE.
+Non-finite state or any MuJoCo warning at any point is UNSTABLE. The servos' ranges and the
+fingertips come from ``scene.hand``.
 """
 
 from __future__ import annotations
@@ -28,16 +30,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mjassist.errors import InvalidArgumentError, InvalidTypeError, SimulationError
+from mjassist.geometry import plane, se2
+from mjassist.geometry.space import SE2
 from mjassist.grasping import grasps
 from mjassist.grasping.grasps import GraspCandidate, Outcome, Verification
-from mjassist.hands.gripper import FINGERTIP_GEOMS
 from mjassist.scene.physics import check_health
 from mjassist.scene.scene import Scene
 
 log = logging.getLogger(__name__)
 FloatArray = NDArray[np.float64]
 
-SERVO_MAX_MPS = 0.5  # the vx/vz servos' ctrlrange (models/gripper.xml)
 CONTROL_STEPS = 2  # physics steps per control update: 4 ms, a 250 Hz controller
 TRACK_GAIN_PER_S = 40.0  # P gain on the path error; K * 4 ms = 0.16 keeps the sampled loop well damped
 ACCEL_MPS2 = 15.0  # path acceleration ~1.5 g: short strokes; a held object feels <= 2.5 g (a harsh lift)
@@ -48,10 +50,9 @@ REACH_TOL_M = 1e-3  # the TCP must end this close to the grasp pose before closi
 REACH_EXTRA_S = 0.04  # time allowed after the path ends to come within REACH_TOL_M
 MOVED_TOL_M = 3e-3  # settled props creep < 0.1 mm in a run; more means the hand pushed one
 MOVED_TOL_RAD = math.radians(3.0)
-FULL_GRIP_OFFSET_M = 0.05  # aperture servo: 10 N force limit / kp 200 N/m
 CLOSE_MIN_S, CLOSE_MAX_S = 0.02, 0.16  # the 8 mm opening margin closes in ~40 ms, free air in ~0.15 s
 FINGERS_STOPPED_MPS = 5e-3  # aperture rate below this for 3 updates in a row: the fingers stopped
-HOLD_S = 0.02  # after the lift, so an object that is still slipping shows it
+VERIFY_HOLD_S = 0.02  # after the lift, so an object that is still slipping shows it
 HEALTH_EVERY = 8  # updates between health checks (each costs ~10 us); every verdict checks too
 
 
@@ -87,9 +88,10 @@ class _Run:
 
     def __init__(self, scene: Scene, tol: float, speed: float) -> None:
         self.scene, self.model, self.data = scene, scene.model, scene.new_data()
-        self.g, self.tol, self.speed = scene.gripper, tol, speed
-        self.vx, self.vz, _, self.aperture_act = (int(i) for i in self.g.actuator_ids)
-        self.tips = [int(self.model.geom(n).id) for n in FINGERTIP_GEOMS]
+        self.g, self.hand, self.tol, self.speed = scene.gripper, scene.hand, tol, speed
+        self.vx, self.vz, _, self.aperture_act = self.hand.actuator_ids
+        self.tips = list(self.hand.fingertip_geom_ids)
+        self.u_lo, self.u_hi = self.hand.velocity_range_mps
         self.is_gripper = np.zeros(self.model.ngeom, bool)
         self.is_gripper[self.g.geom_ids] = True
         self.bodies = np.array([o.body_id for o in scene.objects], dtype=np.int64)
@@ -102,13 +104,12 @@ class _Run:
 
     def object_poses(self) -> FloatArray:
         """(n, 3) objects' (x, z, theta), as of the last step's kinematics."""
-        xm, x = self.data.xmat[self.bodies], self.data.xpos[self.bodies]
-        return np.stack([x[:, 0], x[:, 2], np.arctan2(xm[:, 6], xm[:, 0])], -1).reshape(-1, 3)
+        return plane.planar_pose(self.data.xpos[self.bodies], self.data.xmat[self.bodies]).reshape(-1, 3)
 
     def advance(self, ref: FloatArray, vel: FloatArray) -> None:
         """One control update toward the TCP (x, z) reference ``ref`` m moving at ``vel`` m/s."""
         tcp = self.data.qpos[self.g.qpos_adr[:2]]
-        u = np.clip(vel + TRACK_GAIN_PER_S * (ref - tcp), -SERVO_MAX_MPS, SERVO_MAX_MPS)
+        u = np.clip(vel + TRACK_GAIN_PER_S * (ref - tcp), self.u_lo, self.u_hi)
         self.data.ctrl[[self.vx, self.vz]] = u
         mujoco.mj_step(self.model, self.data, nstep=CONTROL_STEPS)
         self.updates += 1
@@ -143,10 +144,12 @@ class _Run:
     def approach(self, cand: GraspCandidate, distance: float) -> str | None:
         """Move in from the pre-grasp pose: why it counts as a collision, or None."""
         pre = cand.pregrasp_pose(distance)
-        for done, s, off in self.follow(pre[:2], grasps.approach_axis(cand.pose[2]), distance, REACH_EXTRA_S):
+        for done, s, off in self.follow(
+            SE2.translation(pre), grasps.approach_axis(SE2.angle(cand.pose)), distance, REACH_EXTRA_S
+        ):
             depth = self.contacts()[0]
             moved = self.object_poses() - self.start
-            shift, turn = np.hypot(moved[:, 0], moved[:, 1]), np.abs(np.angle(np.exp(1j * moved[:, 2])))
+            shift, turn = np.hypot(moved[:, 0], moved[:, 1]), np.abs(se2.angle_difference(moved[:, 2], 0.0))
             gone = np.flatnonzero((shift > MOVED_TOL_M) | (turn > MOVED_TOL_RAD))
             pose, aperture = self.g.tcp_pose(self.data), self.g.aperture(self.data)
             at = f"{1e3 * s:.1f} of {1e3 * distance:.1f} mm in"
@@ -157,21 +160,24 @@ class _Run:
                 return f"object {i} moved {1e3 * shift[i]:.1f} mm, {np.degrees(turn[i]):.1f} deg at {at}"
             if off > PATH_TOL_M:
                 return f"the TCP was pushed {1e3 * off:.1f} mm off its path at {at}"
-            turned, opened = pose[2] - cand.pose[2], aperture - cand.open_aperture_m
+            turned, opened = SE2.angle(pose) - SE2.angle(cand.pose), aperture - cand.open_aperture_m
             if abs(turned) > ANGLE_TOL_RAD or abs(opened) > APERTURE_TOL_M:
                 knock = f"theta {np.degrees(turned):+.1f} deg, aperture {1e3 * opened:+.1f} mm"
                 return f"the hand was knocked off target ({knock}) at {at}"
-            if done and np.linalg.norm(pose[:2] - cand.pose[:2]) < REACH_TOL_M:
+            if done and np.linalg.norm(SE2.translation(pose) - SE2.translation(cand.pose)) < REACH_TOL_M:
                 return None
-        short = float(np.linalg.norm(self.g.tcp_pose(self.data)[:2] - cand.pose[:2]))
+        short = float(
+            np.linalg.norm(SE2.translation(self.g.tcp_pose(self.data)) - SE2.translation(cand.pose))
+        )
         return f"the TCP stopped {1e3 * short:.1f} mm short of the grasp pose"
 
     def close(self, cand: GraspCandidate) -> str:
         """Close on the spot until the fingers stop (or CLOSE_MAX_S); says how far and how long."""
-        self.data.ctrl[self.aperture_act] = max(grasps.MIN_APERTURE_M, cand.aperture_m - FULL_GRIP_OFFSET_M)
+        full_grip = max(self.hand.min_aperture_m, cand.aperture_m - self.hand.full_grip_offset_m)
+        self.data.ctrl[self.aperture_act] = full_grip
         quiet, k = 0, 0
         while k * self.dt < CLOSE_MAX_S and not (quiet >= 3 and k * self.dt >= CLOSE_MIN_S):
-            self.advance(cand.pose[:2], np.zeros(2))
+            self.advance(SE2.translation(cand.pose), np.zeros(2))
             k += 1
             rate = float(self.data.qvel[self.g.dof_adr[3:]].sum())  # d(aperture)/dt, m/s
             quiet = quiet + 1 if abs(rate) < FINGERS_STOPPED_MPS else 0
@@ -206,7 +212,7 @@ def _execute(
             return Verification(Outcome.NO_CONTACT, -1, 0.0, text)
         held = cand.object_id if cand.object_id in left & right else min(left & right)
         z0 = float(run.data.xpos[run.bodies[held], 2])
-        for _ in run.follow(cand.pose[:2], np.array([0.0, 1.0]), lift, HOLD_S):
+        for _ in run.follow(SE2.translation(cand.pose), np.array([0.0, 1.0]), lift, VERIFY_HOLD_S):
             pass
         check_health(run.model, run.data)
         rise = float(run.data.xpos[run.bodies[held], 2]) - z0
@@ -227,10 +233,11 @@ def _options(scene: object, *values: object) -> tuple[tuple[float, ...], grasps.
     if not isinstance(scene, Scene):
         raise InvalidTypeError(f"scene must be an mjassist Scene; got {type(scene).__name__}")
     distance, lift, speed, fraction, tol = values
+    top = scene.hand.max_speed_mps  # what the velocity servos allow
     opts = (
         _number("pregrasp_distance_m", distance, 0.0, 0.15),
         _number("lift_m", lift, 0.0, 0.2, low_open=True),
-        _number("speed_mps", speed, 0.0, SERVO_MAX_MPS, low_open=True),
+        _number("speed_mps", top if speed is None else speed, 0.0, top, low_open=True),
         _number("min_rise_fraction", fraction, 0.0, 1.0, low_open=True),
     )
     tol = _number("penetration_tolerance_m", tol, 0.0, 0.1, low_open=True)
@@ -243,13 +250,14 @@ def verify_grasp(
     *,
     pregrasp_distance_m: float = 0.03,
     lift_m: float = 0.05,
-    speed_mps: float = 0.5,
+    speed_mps: float | None = None,
     min_rise_fraction: float = 0.8,
     penetration_tolerance_m: float = grasps.PENETRATION_TOLERANCE_M,
 ) -> Verification:
     """Execute ``candidate`` in a copy of ``scene`` (see the module docstring) and say how it went.
 
-    Distances in m; ``speed_mps`` the peak hand speed on approach and lift (the servos allow 0.5);
+    Distances in m; ``speed_mps`` the peak hand speed on approach and lift, at most (and by
+    default) the hand's top servo speed (``scene.hand.max_speed_mps``, 0.5 for the shipped gripper);
     ``penetration_tolerance_m`` the deepest gripper contact that does not count as a collision.
     """
     if not isinstance(candidate, GraspCandidate):
@@ -266,7 +274,7 @@ def verify_grasps(
     *,
     pregrasp_distance_m: float = 0.03,
     lift_m: float = 0.05,
-    speed_mps: float = 0.5,
+    speed_mps: float | None = None,
     min_rise_fraction: float = 0.8,
     penetration_tolerance_m: float = grasps.PENETRATION_TOLERANCE_M,
 ) -> tuple[GraspCandidate, ...]:

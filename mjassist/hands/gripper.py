@@ -1,9 +1,10 @@
 """Named access to the planar gripper inside any compiled scene model.
 
-The gripper's interface is fixed by ``models/gripper.xml``: joints ``gripper_x``, ``gripper_z``,
-``gripper_theta`` on the body ``gripper`` whose origin is the TCP, finger slides ``finger_left``
-and ``finger_right`` holding half the aperture each, actuators ``vx``, ``vz``, ``theta``,
-``aperture``, and the site ``tcp``.
+The gripper's interface is fixed by ``models/planar_gripper/gripper.xml``: joints ``gripper_x``,
+``gripper_z``, ``gripper_theta`` on the body ``gripper`` whose origin is the TCP, finger slides
+``finger_left`` and ``finger_right`` holding half the aperture each, actuators ``vx``, ``vz``,
+``theta``, ``aperture``, and the site ``tcp``. Its dimensions and actuator ranges are the
+``Hand``'s (``mjassist.hands.hand``).
 """
 
 from __future__ import annotations

@@ -15,11 +15,11 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
+from mjassist.arrays import FloatArray
 from mjassist.errors import InvalidArgumentError
 from mjassist.perception.sensing import RangeScan, range_scan
 from mjassist.scene.scene import Scene
 
-FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 DEFAULT_RADIUS_M = 0.005

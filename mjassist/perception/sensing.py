@@ -13,11 +13,12 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from mjassist.arrays import FloatArray
 from mjassist.errors import InvalidArgumentError
+from mjassist.geometry import plane, se2
 from mjassist.scene.objects import OBJECT_GROUP
 from mjassist.scene.scene import Scene
 
-FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 VIEWPOINT_SITES = (
@@ -54,7 +55,7 @@ class RangeScan:
 
 def viewpoints_of(scene: Scene) -> FloatArray:
     """(v, 2) world (x, z) of the scanner sites in the scene's model."""
-    return np.array([scene.model.site(n).pos[[0, 2]] for n in VIEWPOINT_SITES])
+    return np.array([plane.from_world(scene.model.site(n).pos) for n in VIEWPOINT_SITES])
 
 
 def _fan(viewpoint: FloatArray, angular_step_rad: float) -> FloatArray:
@@ -63,7 +64,7 @@ def _fan(viewpoint: FloatArray, angular_step_rad: float) -> FloatArray:
     angles = np.arctan2(corners[:, 1], corners[:, 0])
     # Unwrap around the box's mean direction so the fan never straddles the +-pi cut.
     mid = np.arctan2(np.mean(np.sin(angles)), np.mean(np.cos(angles)))
-    rel = np.angle(np.exp(1j * (angles - mid)))
+    rel = se2.angle_difference(angles, mid)
     fan = mid + np.arange(rel.min(), rel.max() + angular_step_rad, angular_step_rad)
     return np.stack([np.cos(fan), np.zeros_like(fan), np.sin(fan)], -1)
 
@@ -99,7 +100,7 @@ def range_scan(
         n = len(vec)
         geom_id = np.full(n, -1, np.int32)
         dist = np.full(n, -1.0)
-        origin = np.array([viewpoint[0], 0.0, viewpoint[1]])
+        origin = plane.to_world(viewpoint)
         mujoco.mj_multiRay(
             model, data, origin, vec.ravel(), geomgroup, 1, -1, geom_id, dist, None, n, RAY_CUTOFF_M
         )
@@ -107,7 +108,7 @@ def range_scan(
         d = dist[hit]
         if range_noise_m > 0.0:
             d = d + rng.normal(0.0, range_noise_m, d.shape)  # type: ignore[union-attr]
-        pts.append(viewpoint + d[:, None] * vec[hit][:, [0, 2]])
+        pts.append(viewpoint + d[:, None] * plane.from_world(vec[hit]))
         vp_idx.append(np.full(hit.sum(), v))
         gids.append(geom_id[hit].astype(np.int64))
     hit_geoms: IntArray = np.concatenate(gids)

@@ -13,9 +13,9 @@ from enum import StrEnum
 import mujoco
 import numpy as np
 import trimesh
-from numpy.typing import NDArray
 
-FloatArray = NDArray[np.float64]
+from mjassist.arrays import FloatArray
+from mjassist.geometry import se2
 
 OBJECT_DEPTH_M = 0.04
 OBJECT_DENSITY_KG_M3 = 400.0  # light wood: a 5 cm block weighs about 50 g
@@ -159,7 +159,7 @@ def stable_face_angles(outline: FloatArray) -> FloatArray:
     foot = np.einsum("ki,ki->k", -a, edge) / np.einsum("ki,ki->k", edge, edge)
     stable = (foot > 0.05) & (foot < 0.95)
     angles = -np.pi / 2.0 - np.arctan2(normal[:, 1], normal[:, 0])
-    return np.angle(np.exp(1j * angles[stable]))
+    return se2.angle_difference(angles[stable], 0.0)
 
 
 def prism_mesh(outline: FloatArray, depth: float = OBJECT_DEPTH_M) -> trimesh.Trimesh:

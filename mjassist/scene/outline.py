@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import ConvexHull
 
+from mjassist.geometry import plane
 from mjassist.scene.objects import ObjectInfo, ShapeKind
 
 _N_RIM = 64
@@ -66,8 +67,7 @@ def _points_in_body(model: mujoco.MjModel, data: mujoco.MjData, g: int, body: in
 
 def body_pose(data: mujoco.MjData, body_id: int) -> NDArray[np.float64]:
     """(3,) world pose (x, z, theta) of a body rotated only about y."""
-    R = data.xmat[body_id].reshape(3, 3)
-    return np.array([data.xpos[body_id][0], data.xpos[body_id][2], np.arctan2(R[2, 0], R[0, 0])])
+    return plane.planar_pose(data.xpos[body_id], data.xmat[body_id])
 
 
 def _classify(model: mujoco.MjModel, geoms: NDArray[np.int64]) -> ShapeKind:
@@ -99,11 +99,11 @@ def object_infos(
     infos = []
     for i, (name, body) in enumerate(zip(names, body_ids, strict=True)):
         geoms = np.flatnonzero(geom_object == i)
-        pts = np.concatenate([_points_in_body(model, data, int(g), body)[:, [0, 2]] for g in geoms])
+        pts = np.concatenate([plane.from_world(_points_in_body(model, data, int(g), body)) for g in geoms])
         outline = pts[ConvexHull(pts).vertices]  # scipy returns 2-D hull vertices counter-clockwise
         shape = _classify(model, geoms)
         if shape is ShapeKind.BOX:
-            size = model.geom_size[geoms[0]][[0, 2]].copy()
+            size = plane.from_world(model.geom_size[geoms[0]])
         elif shape is ShapeKind.DISC:
             size = model.geom_size[geoms[0]][:1].copy()
         elif shape is ShapeKind.POLYGON:

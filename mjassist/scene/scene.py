@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 
 from mjassist.errors import InvalidArgumentError, InvalidTypeError, SceneError, SceneFileError
 from mjassist.hands.gripper import GripperIndex
+from mjassist.hands.hand import Hand
 from mjassist.resources import PLANAR_SCENE, model_file
 from mjassist.scene.checks import check_finite_model, check_overlaps, not_settled_message
 from mjassist.scene.clutter import Placer, place_props
@@ -34,9 +35,13 @@ MAX_ABS_X_M = 0.40  # a settled prop farther out than this has left the scanned 
 PARK_X_M = 5.0  # props wait here, far outside the workspace, until they are placed
 
 
-def base_spec() -> mujoco.MjSpec:
-    """A fresh spec of the shipped ``scene.xml``: gripper, floor, lights, camera, scanner sites."""
-    return mujoco.MjSpec.from_file(str(model_file(PLANAR_SCENE)))
+def base_spec(path: str | Path | None = None) -> mujoco.MjSpec:
+    """A fresh spec of the base scene: the shipped ``scene.xml`` (gripper, floor, lights, camera,
+    scanner sites), or the file at ``path`` that provides the same (e.g. a variant of the gripper)."""
+    file = model_file(PLANAR_SCENE) if path is None else Path(path)
+    if not file.is_file():
+        raise InvalidArgumentError(f"base scene file {str(file)!r} does not exist")
+    return mujoco.MjSpec.from_file(str(file))
 
 
 def _check_seed(seed: object) -> int:
@@ -61,7 +66,8 @@ class Scene:
 
     ``geom_object``: (ngeom,) object id of each geom, -1 for the floor, gripper and world.
     ``spec`` is the spec the model was compiled from (its ``home`` key holds the settled state);
-    copy it before changing it.
+    copy it before changing it. ``hand`` describes the model's gripper (dimensions, actuators);
+    every stage that needs the gripper's size reads it from here.
     """
 
     model: mujoco.MjModel
@@ -72,13 +78,24 @@ class Scene:
     objects: tuple[ObjectInfo, ...]
     geom_object: NDArray[np.int64]
     gripper: GripperIndex
+    hand: Hand
     seed: int | None
     source: str
     settle_time_s: float
 
     @classmethod
-    def generate(cls, seed: int, n_objects: int = 8, *, max_settle_time_s: float = 5.0) -> Scene:
-        """Procedural clutter from ``seed``: the same seed gives the same scene, bit for bit."""
+    def generate(
+        cls,
+        seed: int,
+        n_objects: int = 8,
+        *,
+        max_settle_time_s: float = 5.0,
+        base_scene: str | Path | None = None,
+    ) -> Scene:
+        """Procedural clutter from ``seed``: the same seed gives the same scene, bit for bit.
+
+        ``base_scene``: an MJCF file to build on instead of the shipped ``scene.xml`` (see
+        ``base_spec``)."""
         seed = _check_seed(seed)
         n_objects = _check_count(n_objects)
         rng = np.random.default_rng(seed)
@@ -87,7 +104,7 @@ class Scene:
         # so the result still depends on the seed alone.
         for attempt in range(1, GENERATE_ATTEMPTS + 1):
             try:
-                return cls._generate_once(rng, seed, n_objects, max_settle_time_s)
+                return cls._generate_once(rng, seed, n_objects, max_settle_time_s, base_scene)
             except SceneError as err:
                 log.debug("seed %d attempt %d rejected: %s", seed, attempt, err)
                 last = err
@@ -98,10 +115,15 @@ class Scene:
 
     @classmethod
     def _generate_once(
-        cls, rng: np.random.Generator, seed: int, n_objects: int, max_settle_time_s: float
+        cls,
+        rng: np.random.Generator,
+        seed: int,
+        n_objects: int,
+        max_settle_time_s: float,
+        base_scene: str | Path | None,
     ) -> Scene:
         props = [sample_prop(rng, i) for i in range(n_objects)]
-        spec, model, data, names, placer = _build(props)
+        spec, model, data, names, placer = _build(props, base_scene)
         place_props(rng, placer, props)
         scene = cls._finish(model, spec, data, names, seed, f"generated(seed={seed})", max_settle_time_s)
         strays = [o.name for o in scene.objects if abs(o.pose[0]) > MAX_ABS_X_M]
@@ -117,15 +139,17 @@ class Scene:
         *,
         source: str = "props",
         max_settle_time_s: float = 5.0,
+        base_scene: str | Path | None = None,
     ) -> Scene:
         """A scene of given props, each dropped in turn at its (x m, theta rad) placement onto
-        the floor or what lies below it, then settled (e.g. the demonstration's single box)."""
+        the floor or what lies below it, then settled (e.g. the demonstration's single box);
+        ``base_scene`` as in ``generate``."""
         if len(props) != len(placements) or not 1 <= len(props) <= MAX_OBJECTS:
             raise InvalidArgumentError(
                 f"need 1 to {MAX_OBJECTS} props and one (x, theta) placement each; "
                 f"got {len(props)} props and {len(placements)} placements"
             )
-        spec, model, data, names, placer = _build(props)
+        spec, model, data, names, placer = _build(props, base_scene)
         for i, (x, theta) in enumerate(placements):
             if not (np.isfinite(x) and np.isfinite(theta) and abs(x) <= MAX_ABS_X_M):
                 raise InvalidArgumentError(
@@ -137,15 +161,18 @@ class Scene:
         return cls._finish(model, spec, data, names, None, source, max_settle_time_s)
 
     @classmethod
-    def from_mjcf(cls, path: str | Path, *, max_settle_time_s: float = 10.0) -> Scene:
-        """A scene from a user's MJCF file of planar-constrained bodies (see ``user_scene``).
+    def from_mjcf(
+        cls, path: str | Path, *, max_settle_time_s: float = 10.0, base_scene: str | Path | None = None
+    ) -> Scene:
+        """A scene from a user's MJCF file of planar-constrained bodies (see ``user_scene``),
+        merged into ``base_scene`` (default the shipped ``scene.xml``, see ``base_spec``).
 
         Raises SceneFileError if the file breaks the contract: missing, unparsable, a NaN or inf
         anywhere, not planar, objects overlapping (each other or the gripper at its home pose) in
         the file or once settled, or objects that do not come to rest.
         """
         path = Path(path)
-        spec, names = load_user_objects(path, base_spec())
+        spec, names = load_user_objects(path, base_spec(base_scene))
         try:
             model = spec.compile()
         except ValueError as err:  # MuJoCo reports compile errors as ValueError
@@ -166,8 +193,17 @@ class Scene:
         return scene
 
     @classmethod
-    def _finish(cls, model, spec, data, names, seed, source, max_settle_time_s) -> Scene:
-        gripper = GripperIndex.from_model(model)
+    def _finish(
+        cls,
+        model: mujoco.MjModel,
+        spec: mujoco.MjSpec,
+        data: mujoco.MjData,
+        names: list[str],
+        seed: int | None,
+        source: str,
+        max_settle_time_s: float,
+    ) -> Scene:
+        gripper, hand = GripperIndex.from_model(model), Hand.from_model(model)
         body_ids = [model.body(n).id for n in names]
         t = settle(model, data, gripper, body_ids, max_time_s=max_settle_time_s)
         check_rest_from_restart(model, data, body_ids)
@@ -192,6 +228,7 @@ class Scene:
             objects=objects,
             geom_object=geom_object,
             gripper=gripper,
+            hand=hand,
             seed=seed,
             source=source,
             settle_time_s=t,
@@ -218,10 +255,12 @@ class Scene:
         return f"{self.source}: {len(self.objects)} objects ({parts}), settled in {self.settle_time_s:.2f} s"
 
 
-def _build(props: list[PropSpec]) -> tuple[mujoco.MjSpec, mujoco.MjModel, mujoco.MjData, list[str], Placer]:
-    """Compile the base scene with ``props`` added, every prop parked apart far from the
-    workspace, and a Placer ready to drop them one by one."""
-    spec = base_spec()
+def _build(
+    props: list[PropSpec], base_scene: str | Path | None = None
+) -> tuple[mujoco.MjSpec, mujoco.MjModel, mujoco.MjData, list[str], Placer]:
+    """Compile the base scene (``base_spec(base_scene)``) with ``props`` added, every prop parked
+    apart far from the workspace, and a Placer ready to drop them one by one."""
+    spec = base_spec(base_scene)
     names = [f"object_{i}" for i in range(len(props))]
     for prop, name in zip(props, names, strict=True):
         add_prop(spec, prop, name)

@@ -16,7 +16,7 @@ the viewer's own teardown crashes the process).
 
 GL: the viewer has its own GLFW window and context; recordings are rendered offscreen after it
 has closed, from the logged states (``render_trial``, ``record_trial``), with whatever
-``MUJOCO_GL`` chose at import (egl by default; glfw and glx work too, in the same process).
+``MUJOCO_GL`` names (the command line sets egl unless told otherwise; glfw and glx work too).
 
 Recordings: trial 1 goes to the ``rerun`` / ``video`` path given, trial k >= 2 to
 ``<stem>-<k><suffix>``. ``state_log``: one JSON line per control step, flushed as the session runs.
@@ -43,6 +43,7 @@ from mjassist.assistance.assist import Mode
 from mjassist.errors import InvalidArgumentError, MjassistError
 from mjassist.experiment.trial import TrialSetup
 from mjassist.experiment.trial_log import TrialLog
+from mjassist.geometry.space import SE2
 from mjassist.scene.outline import body_pose
 from mjassist.teleop.trial import KEYMAP, Action, HeldKeys, TeleopTrial, keymap_text, overlay_columns
 from mjassist.viz.render import OVERLAY_Y_M, SceneDrawer, grasp_rgba, gripper_outline
@@ -103,7 +104,7 @@ class _Overlay:
             for line in self.outlines[trial.selected]:
                 d.draw_polyline(line, SELECTED_RGBA, SELECTED_PX, y_m=front)
         if np.hypot(*trial.user) > 1e-9:
-            tcp = trial.grip.tcp_pose(trial.data)[:2]
+            tcp = SE2.translation(trial.grip.tcp_pose(trial.data))
             d.draw_arrow(tcp, tcp + ARROW_S * trial.user, USER_RGBA, ARROW_RADIUS_M, y_m=front - FRONT_M)
 
 

@@ -26,10 +26,11 @@ from enum import StrEnum
 
 import mujoco
 
+from mjassist.arrays import FloatArray
 from mjassist.assistance.assist import Assistant, Mode
 from mjassist.experiment.operators import DIRECTIONS, STOP, KeyInput
 from mjassist.experiment.trial import TrialSetup, TrialStepper
-from mjassist.experiment.trial_log import TrialLog
+from mjassist.experiment.trial_log import Event, TrialLog
 from mjassist.scene.physics import check_health
 
 OPERATOR = "keyboard"
@@ -215,7 +216,16 @@ class TeleopTrial(TrialStepper):
         key, turn = (keys.key, keys.turn) if reaching and recorded else (STOP, 0)
         return self._record(t, tcp, aperture, key, turn, self.user, self.rec.events[n_events:])
 
-    def _record(self, t, tcp, aperture, key, turn, user, events) -> dict:
+    def _record(
+        self,
+        t: float,
+        tcp: FloatArray,
+        aperture: float,
+        key: int,
+        turn: int,
+        user: FloatArray,
+        events: list[Event],
+    ) -> dict[str, object]:
         return {
             "t": round(float(t), 6),
             "phase": self.phase,

@@ -45,15 +45,15 @@ import rerun as rr
 import rerun.blueprint as rrb
 from numpy.typing import NDArray
 
+from mjassist.arrays import FloatArray
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
 from mjassist.experiment.trial_log import TrialLog
 from mjassist.viz.render import NORMAL_TICK_M, curvature_rgba, gripper_outline
+from mjassist.viz.video import ARROW_S
 
 logger = logging.getLogger(__name__)
 
-FloatArray = NDArray[np.float64]
 TIMELINE = "sim_time"
-ARROW_S = 0.5  # velocity arrows show this many seconds of motion: 0.1 m/s is 5 cm long
 MOVE_TOLERANCE = 1e-6  # an object is re-logged once its pose changed by more (m or rad)
 FLOOR_HALF_WIDTH_M = 0.4
 VIEW_X_M, VIEW_Z_M = (-0.4, 0.4), (-0.05, 0.5)  # the world view's default bounds

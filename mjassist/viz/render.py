@@ -10,19 +10,17 @@ from types import TracebackType
 
 import mujoco
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from mjassist.errors import InvalidArgumentError
-from mjassist.geometry import se2
-from mjassist.grasping.grasps import FINGERTIP_RADIUS_M, GraspCandidate
+from mjassist.geometry import plane, se2
+from mjassist.grasping.grasps import GraspCandidate
+from mjassist.hands.hand import Hand, shipped_hand
 from mjassist.perception.features import SurfaceFeatures
 from mjassist.scene.scene import Scene
 
 OVERLAY_Y_M = -0.03  # overlays sit just in front of the 4 cm deep props, toward the camera
 NORMAL_TICK_M = 0.012
-PALM_HALF_WIDTH_M = 0.06  # gripper.xml: palm half-size x, its underside height above the TCP ...
-PALM_BOTTOM_M = 0.065
-PALM_THICKNESS_M = 0.02  # ... and its full thickness
 FLAT_CURVATURE = 20.0  # 1/m: below this a feature is drawn as flat (radius > 5 cm)
 TEXT_BOX_ALPHA = 0.6  # opacity of the black box behind ``draw_text`` text
 
@@ -44,7 +42,9 @@ class SceneDrawer:
     def __init__(self, scn: mujoco.MjvScene) -> None:
         self.scn = scn
 
-    def _add(self, gtype: mujoco.mjtGeom, size, pos, rgba) -> mujoco.MjvGeom | None:
+    def _add(
+        self, gtype: mujoco.mjtGeom, size: ArrayLike, pos: ArrayLike, rgba: ArrayLike
+    ) -> mujoco.MjvGeom | None:
         scn = self.scn
         if scn.ngeom >= scn.maxgeom:
             return None
@@ -68,11 +68,11 @@ class SceneDrawer:
             self._add(mujoco.mjtGeom.mjGEOM_SPHERE, [0.0015, 0, 0], a, rgba)
             geom = self._add(mujoco.mjtGeom.mjGEOM_LINE, [1, 0, 0], a, rgba)
             if geom is not None:
-                b = a + NORMAL_TICK_M * np.array([n[0], 0.0, n[1]])
+                b = a + NORMAL_TICK_M * plane.to_world(n)
                 mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_LINE, 2.0, a, b)
 
     def _polyline(
-        self, points_xz: NDArray[np.float64], rgba, width: float = 2.0, *, y_m: float = OVERLAY_Y_M
+        self, points_xz: NDArray[np.float64], rgba: ArrayLike, width: float = 2.0, *, y_m: float = OVERLAY_Y_M
     ) -> None:
         """Line segments through ``points_xz`` (k, 2) world (x, z) m at depth ``y_m``; ``width`` px."""
         for a, b in itertools.pairwise(points_xz):
@@ -89,7 +89,7 @@ class SceneDrawer:
     def draw_polyline(
         self,
         points_xz: NDArray[np.float64],
-        rgba,
+        rgba: ArrayLike,
         width: float = 2.0,
         *,
         closed: bool = False,
@@ -100,7 +100,13 @@ class SceneDrawer:
         self._polyline(np.vstack([pts, pts[:1]]) if closed and len(pts) > 2 else pts, rgba, width, y_m=y_m)
 
     def draw_arrow(
-        self, start_xz, end_xz, rgba, radius_m: float = 0.002, *, y_m: float = OVERLAY_Y_M
+        self,
+        start_xz: NDArray[np.float64],
+        end_xz: NDArray[np.float64],
+        rgba: ArrayLike,
+        radius_m: float = 0.002,
+        *,
+        y_m: float = OVERLAY_Y_M,
     ) -> None:
         """A shaded arrow from ``start_xz`` to ``end_xz`` (2,) world (x, z) m, shaft radius ``radius_m``."""
         a = np.array([start_xz[0], y_m, start_xz[1]], float)
@@ -112,12 +118,12 @@ class SceneDrawer:
             geom.castshadow = 0  # an overlay, not a thing in the scene
 
     def draw_grasps(self, grasps: Sequence[GraspCandidate]) -> None:
-        """Each candidate as the outline of the open gripper at its grasp pose (palm, fingers,
-        fingertips), best drawn last so it stays on top, coloured by ``grasp_rgba``."""
+        """Each candidate as the outline of its open gripper (``candidate.hand``) at its grasp pose
+        (palm, fingers, fingertips), best drawn last so it stays on top, coloured by ``grasp_rgba``."""
         n = len(grasps)
         for rank in reversed(range(n)):
             c = grasps[rank]
-            for outline in gripper_outline(c.pose, c.open_aperture_m):
+            for outline in gripper_outline(c.pose, c.open_aperture_m, hand=c.hand):
                 self._polyline(outline, grasp_rgba(c, rank, n), width=3.0 if rank == 0 else 1.5)
 
 
@@ -246,17 +252,23 @@ class _TextRaster:
         rgb[: self.rows] = np.rint(top + alpha * (over[..., :3] - top)).astype(np.uint8)
 
 
-def gripper_outline(pose: NDArray[np.float64], aperture_m: float) -> list[NDArray[np.float64]]:
-    """Polylines (k, 2) in world (x, z) of the gripper drawn at TCP ``pose`` (3,): the palm's
-    rectangle, the two finger rods and the fingertip circles (dimensions of gripper.xml)."""
-    w, z0, z1 = PALM_HALF_WIDTH_M, PALM_BOTTOM_M, PALM_BOTTOM_M + PALM_THICKNESS_M
+def gripper_outline(
+    pose: NDArray[np.float64], aperture_m: float, *, hand: Hand | None = None
+) -> list[NDArray[np.float64]]:
+    """Polylines (k, 2) in world (x, z) of the gripper drawn at TCP ``pose`` (3,) with its fingers
+    at ``aperture_m``: the palm's rectangle, the two fingers from the fingertips up to the palm and
+    the fingertip circles, with the dimensions of ``hand`` (the scene's; default the shipped
+    gripper's)."""
+    hand = shipped_hand() if hand is None else hand
+    w, z0, z1 = hand.palm_half_extents_m[0], hand.palm_bottom_m, hand.palm_top_m
+    r = hand.fingertip_radius_m
     half = aperture_m / 2.0
     a = np.linspace(0.0, 2.0 * np.pi, 17)
-    circle = FINGERTIP_RADIUS_M * np.stack([np.cos(a), np.sin(a)], -1)
+    circle = r * np.stack([np.cos(a), np.sin(a)], -1)
     local = [
         np.array([[-w, z0], [w, z0], [w, z1], [-w, z1], [-w, z0]]),
-        np.array([[-half, FINGERTIP_RADIUS_M], [-half, z0]]),
-        np.array([[half, FINGERTIP_RADIUS_M], [half, z0]]),
+        np.array([[-half, r], [-half, z0]]),
+        np.array([[half, r], [half, z0]]),
         circle + np.array([-half, 0.0]),
         circle + np.array([half, 0.0]),
     ]

@@ -78,7 +78,8 @@ class TrialRenderer:
         self._renderer = SceneRenderer(log.scene, width=width, height=height, camera=camera, shadows=shadows)
         self._data = mujoco.MjData(log.scene.model)  # private: replayed, never the trial's own
         bank = log.plan.bank
-        self._outlines = [gripper_outline(g.pose, g.open_aperture_m) for g in bank.grasps]
+        hand = log.scene.hand
+        self._outlines = [gripper_outline(g.pose, g.open_aperture_m, hand=hand) for g in bank.grasps]
         self._paths = [path_corners(bank.states[k, : bank.lengths[k], :2]) for k in range(len(bank))]
         self._rgba = [grasp_rgba(g, k, len(bank)) for k, g in enumerate(bank.grasps)]
         self._px = max(1.0, height / 480.0)

@@ -1,0 +1,9 @@
+"""The array types every stage annotates with (numpy arrays of float64 and int64)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]

@@ -1,0 +1,130 @@
+"""The pose-space interface every stage reaches poses through, and its SE(2) implementation.
+
+A pose space says how poses are stored (``dim`` numbers, the translation first), how they
+compose and invert, how far apart two are (translation and rotation separately, as the kernels,
+selection, intent and trajectories need them), how to wrap or normalise a pose to its canonical
+form and how to interpolate. ``SE2`` is the paper's plane, poses ``[..., 3] = (x, z, theta)``;
+an SE(3) space (``[..., 7]``, translation and a unit quaternion) slots in beside it with the same
+methods. All methods broadcast over leading dimensions and return new arrays.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from mjassist.arrays import FloatArray
+from mjassist.geometry import se2
+
+
+@runtime_checkable
+class PoseSpace(Protocol):
+    """What a stage may do with poses, whatever the world's dimension."""
+
+    name: str
+    dim: int  # numbers per pose
+    translation_dim: int  # numbers per translation (the first ``translation_dim`` of a pose)
+
+    def identity(self, shape: tuple[int, ...] = ()) -> FloatArray:
+        """Identity poses of leading shape ``shape``."""
+        ...
+
+    def compose(self, T_a_b: ArrayLike, T_b_c: ArrayLike) -> FloatArray:
+        """``T_a_c = T_a_b o T_b_c``."""
+        ...
+
+    def inverse(self, T_a_b: ArrayLike) -> FloatArray:
+        """``T_b_a``."""
+        ...
+
+    def between(self, T_w_a: ArrayLike, T_w_b: ArrayLike) -> FloatArray:
+        """``T_a_b = T_w_a^-1 o T_w_b`` (the paper's z = v^-1 o l)."""
+        ...
+
+    def translation(self, pose: ArrayLike) -> FloatArray:
+        """``[..., translation_dim]`` positions (m), a copy."""
+        ...
+
+    def with_translation(self, pose: ArrayLike, translation: ArrayLike) -> FloatArray:
+        """``pose`` with its translation replaced by ``translation``."""
+        ...
+
+    def translation_distance(self, a: ArrayLike, b: ArrayLike) -> FloatArray:
+        """Euclidean distance between the translations (m)."""
+        ...
+
+    def rotation_distance(self, a: ArrayLike, b: ArrayLike) -> FloatArray:
+        """The angle of the rotation from a to b, in [0, pi] (rad)."""
+        ...
+
+    def normalize(self, pose: ArrayLike) -> FloatArray:
+        """The canonical form of a pose (wrapped angle; unit quaternion with w >= 0)."""
+        ...
+
+    def interpolate(self, a: ArrayLike, b: ArrayLike, s: ArrayLike) -> FloatArray:
+        """Poses a fraction ``s`` (0 at a, 1 at b) of the way from a to b: linear in
+        translation, the short way in rotation."""
+        ...
+
+
+class SE2Space:
+    """SE(2) on the world x-z plane: poses ``[..., 3] = (x, z, theta)``, theta about world -y."""
+
+    name = "SE(2)"
+    dim = 3
+    translation_dim = 2
+
+    def identity(self, shape: tuple[int, ...] = ()) -> FloatArray:
+        return se2.identity(shape)
+
+    def compose(self, T_a_b: ArrayLike, T_b_c: ArrayLike) -> FloatArray:
+        return se2.compose(T_a_b, T_b_c)
+
+    def inverse(self, T_a_b: ArrayLike) -> FloatArray:
+        return se2.inverse(T_a_b)
+
+    def between(self, T_w_a: ArrayLike, T_w_b: ArrayLike) -> FloatArray:
+        return se2.between(T_w_a, T_w_b)
+
+    def translation(self, pose: ArrayLike) -> FloatArray:
+        return np.array(np.asarray(pose, dtype=np.float64)[..., :2])
+
+    def with_translation(self, pose: ArrayLike, translation: ArrayLike) -> FloatArray:
+        out = np.array(pose, dtype=np.float64)
+        out[..., :2] = translation
+        return out
+
+    def angle(self, pose: ArrayLike) -> FloatArray:
+        """The rotation angle theta (rad) of planar poses: SE(2)'s whole rotation."""
+        return np.array(np.asarray(pose, dtype=np.float64)[..., 2])
+
+    def translation_distance(self, a: ArrayLike, b: ArrayLike) -> FloatArray:
+        d = np.asarray(a, dtype=np.float64)[..., :2] - np.asarray(b, dtype=np.float64)[..., :2]
+        return np.asarray(np.hypot(d[..., 0], d[..., 1]))
+
+    def angle_difference(self, theta_a: ArrayLike, theta_b: ArrayLike) -> FloatArray:
+        """The signed angle from theta_b to theta_a, wrapped to [-pi, pi] (rad)."""
+        return se2.angle_difference(theta_a, theta_b)
+
+    def rotation_distance(self, a: ArrayLike, b: ArrayLike) -> FloatArray:
+        theta_a = np.asarray(a, dtype=np.float64)[..., 2]
+        theta_b = np.asarray(b, dtype=np.float64)[..., 2]
+        return np.abs(se2.angle_difference(theta_a, theta_b))
+
+    def normalize(self, pose: ArrayLike) -> FloatArray:
+        out = np.array(pose, dtype=np.float64)
+        out[..., 2] = se2.wrap_angle(out[..., 2])
+        return out
+
+    def interpolate(self, a: ArrayLike, b: ArrayLike, s: ArrayLike) -> FloatArray:
+        pa = np.asarray(a, dtype=np.float64)
+        pb = np.asarray(b, dtype=np.float64)
+        frac = np.asarray(s, dtype=np.float64)[..., None]
+        xz = pa[..., :2] + frac * (pb[..., :2] - pa[..., :2])
+        theta = pa[..., 2] + frac[..., 0] * se2.angle_difference(pb[..., 2], pa[..., 2])
+        return np.concatenate([xz, se2.wrap_angle(theta)[..., None]], axis=-1)
+
+
+SE2 = SE2Space()
