@@ -103,6 +103,19 @@ def test_with_translation_replaces_only_the_translation(space: PoseSpace) -> Non
     np.testing.assert_allclose(space.rotation_distance(moved, T), 0.0, atol=1e-12)
 
 
+def test_kernel_coordinates_split_translation_and_rotation(space: PoseSpace) -> None:
+    rng = np.random.default_rng(6)
+    a, b = random_poses(space, rng, 40), random_poses(space, rng, 40)
+    origin = random_poses(space, rng, 1)[0]
+    ka, kb = space.kernel_coordinates(a, origin), space.kernel_coordinates(b, origin)
+    d2 = np.sum((ka - kb) ** 2, axis=-1)
+    if space.dim == 3:
+        want = space.translation_distance(a, b) ** 2 + 2.0 - 2.0 * np.cos(space.rotation_distance(a, b))
+        np.testing.assert_allclose(d2, want, atol=1e-12)
+    moved = space.translation(a) - space.translation(origin)
+    np.testing.assert_allclose(ka[..., : space.translation_dim], moved)
+
+
 def test_se2_angle_difference_is_the_short_way() -> None:
     assert SE2.angle_difference(math.pi - 0.1, -math.pi + 0.1) == pytest.approx(-0.2)
     assert se2.wrap_angle_scalar(3 * math.pi / 2) == pytest.approx(-math.pi / 2)

@@ -21,16 +21,14 @@ from dataclasses import dataclass
 from enum import StrEnum
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-from mjassist.arrays import FloatArray
+from mjassist.arrays import FloatArray, IntArray
 from mjassist.assistance.trajectory import TrajectoryBank
 from mjassist.checks import brief as _brief
 from mjassist.checks import real as _real
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
 from mjassist.geometry.space import SE2
-
-IntArray = NDArray[np.int64]
 
 PHASE_WINDOW = 4  # waypoints searched either side of the last phase (the user moves ~1 per step)
 IDLE_SPEED_M_S = 1e-3
@@ -199,7 +197,7 @@ class IntentEstimator:
         self.selected = -1
         self.belief = np.full(m, 1.0 / m) if m else np.zeros(0)
         if m:
-            d2 = np.sum((self._xz - pose[:2]) ** 2, axis=-1)
+            d2 = np.sum((self._xz - SE2.translation(pose)) ** 2, axis=-1)
             d2[~self.bank.valid] = np.inf
             self.phase = np.argmin(d2, axis=1)
 

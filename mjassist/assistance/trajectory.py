@@ -23,6 +23,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from mjassist.arrays import FloatArray, IntArray
 from mjassist.checks import real as _real
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
 from mjassist.geometry.se2 import wrap_angle
@@ -34,8 +35,6 @@ from mjassist.scene.scene import Scene
 
 log = logging.getLogger(__name__)
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
 
 CONTROL_DT_S = 0.04

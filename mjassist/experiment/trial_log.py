@@ -8,15 +8,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-from numpy.typing import NDArray
-
-from mjassist.arrays import FloatArray
+from mjassist.arrays import FloatArray, IntArray
 from mjassist.assistance.plan import AssistancePlan
 from mjassist.perception.features import SurfaceFeatures
 from mjassist.scene.scene import Scene
-
-IntArray = NDArray[np.int64]
 
 EVENT_KINDS = (
     "switch",

@@ -63,6 +63,12 @@ class PoseSpace(Protocol):
         """The canonical form of a pose (wrapped angle; unit quaternion with w >= 0)."""
         ...
 
+    def kernel_coordinates(self, poses: ArrayLike, origin: ArrayLike) -> FloatArray:
+        """Euclidean coordinates of poses (the translation relative to ``origin``, then the
+        rotation's embedding) in which squared distances split into a translation and a rotation
+        part, as kernel densities and k-d trees need."""
+        ...
+
     def interpolate(self, a: ArrayLike, b: ArrayLike, s: ArrayLike) -> FloatArray:
         """Poses a fraction ``s`` (0 at a, 1 at b) of the way from a to b: linear in
         translation, the short way in rotation."""
@@ -112,6 +118,16 @@ class SE2Space:
         theta_a = np.asarray(a, dtype=np.float64)[..., 2]
         theta_b = np.asarray(b, dtype=np.float64)[..., 2]
         return np.abs(se2.angle_difference(theta_a, theta_b))
+
+    def kernel_coordinates(self, poses: ArrayLike, origin: ArrayLike) -> FloatArray:
+        """``[..., 4]`` = (x - x0, z - z0, cos theta, sin theta): coordinates in which a squared
+        Euclidean distance splits into the squared translation and 2 - 2 cos(dtheta), the form
+        Gaussian x von Mises kernels and k-d trees on the translation use. ``origin`` (3,)
+        centres the translation (keeping the numbers small)."""
+        p = np.asarray(poses, dtype=np.float64)
+        o = np.asarray(origin, dtype=np.float64)
+        xz = p[..., :2] - o[:2]
+        return np.concatenate([xz, np.cos(p[..., 2:3]), np.sin(p[..., 2:3])], axis=-1)
 
     def normalize(self, pose: ArrayLike) -> FloatArray:
         out = np.array(pose, dtype=np.float64)

@@ -18,12 +18,11 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
+from mjassist.arrays import FloatArray, IntArray
 from mjassist.grasping.grasps import OPENING_MARGIN_M
 from mjassist.hands.hand import Hand
 from mjassist.perception.features import SurfaceFeatures
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
 
 LINE_WIDTH_M = 0.002  # a feature this close to the line is on it (the scan's point spacing ~1 mm)

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
+from mjassist.arrays import FloatArray
 from mjassist.checks import brief as _brief
 from mjassist.checks import real as _real
 from mjassist.datafile import data_path, load_npz, save_npz
@@ -28,8 +28,6 @@ from mjassist.grasping.demo import Demonstration, load_demo
 from mjassist.grasping.kde import MAX_ABS_CURVATURE_PER_M
 from mjassist.hands.hand import shipped_hand
 from mjassist.perception.features import SurfaceFeatures, scan
-
-FloatArray = NDArray[np.float64]
 
 MODEL_KIND = "mjassist-contact-model"
 MODEL_VERSION = 1

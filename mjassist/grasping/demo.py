@@ -16,8 +16,8 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
-from numpy.typing import NDArray
 
+from mjassist.arrays import FloatArray
 from mjassist.checks import brief as _brief
 from mjassist.checks import real as _real
 from mjassist.datafile import data_path, load_npz, save_npz
@@ -33,7 +33,6 @@ from mjassist.scene.scene import MAX_ABS_X_M, Scene
 
 log = logging.getLogger(__name__)
 
-FloatArray = NDArray[np.float64]
 
 DEMO_KIND = "mjassist-demonstration"
 DEMO_VERSION = 1
@@ -135,7 +134,7 @@ class Demonstration:
         """The demonstration's scene rebuilt: the box alone on the floor, settled."""
         return Scene.from_props(
             [self.box_prop()],
-            [(float(self.box_pose[0]), float(self.box_pose[2]))],
+            [(float(SE2.translation(self.box_pose)[0]), float(SE2.angle(self.box_pose)))],
             source=f"demo:{self.name}",
         )
 

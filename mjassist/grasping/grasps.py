@@ -17,13 +17,13 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from mjassist.arrays import FloatArray
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
 from mjassist.geometry import plane, se2
 from mjassist.geometry.space import SE2
 from mjassist.hands.hand import Hand, shipped_hand
 from mjassist.scene.scene import Scene
 
-FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
 OPENING_MARGIN_M = 0.004  # each finger stands this far off its contact before closing

@@ -29,11 +29,12 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 from scipy.special import i0e
 
+from mjassist.arrays import FloatArray
 from mjassist.checks import brief as _brief
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
 from mjassist.geometry.se2 import wrap_angle
+from mjassist.geometry.space import SE2
 
-FloatArray = NDArray[np.float64]
 IndexArray = NDArray[np.intp]
 
 DEFAULT_SIGMA_P_M = 0.005  # Kopicki et al.'s position bandwidth.
@@ -112,9 +113,10 @@ def _finite(arr: ArrayLike, name: str, shape: tuple[int | None, ...], want: str)
 def _poses(arr: ArrayLike, name: str, want: str) -> FloatArray:
     """(n, 3) finite poses with positions within MAX_ABS_POSITION_M."""
     out = _finite(arr, name, (None, 3), want)
-    if out.size and np.abs(out[:, :2]).max() > MAX_ABS_POSITION_M:
+    farthest = float(np.abs(SE2.translation(out)).max()) if out.size else 0.0
+    if farthest > MAX_ABS_POSITION_M:
         raise InvalidArgumentError(
-            f"{name} positions must be within +-{MAX_ABS_POSITION_M:g} m; got {np.abs(out[:, :2]).max():.3g}"
+            f"{name} positions must be within +-{MAX_ABS_POSITION_M:g} m; got {farthest:.3g}"
         )
     return out
 
@@ -250,9 +252,8 @@ class PoseKDE:
     def _columns(self, poses: FloatArray, r: FloatArray | None) -> FloatArray:
         """(k, 5) rows (x, z, cos theta, sin theta, r): positions relative to the kernels' first
         centre (keeps the dense path's expanded squares well conditioned), r = 0 without curvature."""
-        xz = poses[:, :2] - self.centres[0, :2]
         r = np.zeros(len(poses)) if r is None else r
-        return np.column_stack([xz, np.cos(poses[:, 2]), np.sin(poses[:, 2]), r])
+        return np.column_stack([SE2.kernel_coordinates(poses, self.centres[0]), r])
 
     @cached_property
     def _kernel_columns(self) -> tuple[FloatArray, FloatArray, FloatArray]:

@@ -13,8 +13,8 @@ import numbers
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from mjassist.arrays import FloatArray
 from mjassist.checks import brief as _brief
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
 from mjassist.geometry import se2
@@ -28,8 +28,6 @@ from mjassist.grasping.kde import (
     curvature_bandwidth,
 )
 from mjassist.perception.features import SurfaceFeatures
-
-FloatArray = NDArray[np.float64]
 
 DEFAULT_KERNELS = 3000
 MAX_KERNELS = 100_000

@@ -16,14 +16,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from mjassist.arrays import FloatArray
 from mjassist.geometry.space import SE2
 from mjassist.grasping.closing import enclosure_notch_m
 from mjassist.grasping.grasps import CollisionChecker, GraspCandidate, Method, label_object
 from mjassist.hands.hand import Hand
 from mjassist.perception.features import SurfaceFeatures
 from mjassist.scene.scene import Scene
-
-FloatArray = NDArray[np.float64]
 
 DEFAULT_MAX_CANDIDATES = 40
 CHECK_PREGRASP_M = 0.03  # the pre-grasp checked for collision when selecting (the reach plans 5 cm)

@@ -27,8 +27,8 @@ from collections.abc import Iterator, Sequence
 
 import mujoco
 import numpy as np
-from numpy.typing import NDArray
 
+from mjassist.arrays import FloatArray
 from mjassist.errors import InvalidArgumentError, InvalidTypeError, SimulationError
 from mjassist.geometry import plane, se2
 from mjassist.geometry.space import SE2
@@ -38,7 +38,6 @@ from mjassist.scene.physics import check_health
 from mjassist.scene.scene import Scene
 
 log = logging.getLogger(__name__)
-FloatArray = NDArray[np.float64]
 
 CONTROL_STEPS = 2  # physics steps per control update: 4 ms, a 250 Hz controller
 TRACK_GAIN_PER_S = 40.0  # P gain on the path error; K * 4 ms = 0.16 keeps the sampled loop well damped

@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mjassist.errors import SceneError
+from mjassist.geometry.space import SE2
 
 GRIPPER_BODIES = ("gripper", "finger_left", "finger_right")
 GRIPPER_JOINTS = ("gripper_x", "gripper_z", "gripper_theta", "finger_left", "finger_right")
@@ -65,4 +66,4 @@ class GripperIndex:
         """Place the gripper (joint values and matching position targets); call mj_forward after."""
         data.qpos[self.qpos_adr[:3]] = pose
         data.qpos[self.qpos_adr[3:]] = aperture / 2.0
-        data.ctrl[self.actuator_ids] = [0.0, 0.0, pose[2], aperture]
+        data.ctrl[self.actuator_ids] = [0.0, 0.0, float(SE2.angle(pose)), aperture]

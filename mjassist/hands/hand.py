@@ -17,13 +17,11 @@ from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
-from numpy.typing import NDArray
 
+from mjassist.arrays import FloatArray
 from mjassist.errors import InvalidArgumentError, SceneError
 from mjassist.hands.gripper import ACTUATORS, FINGERTIP_GEOMS
 from mjassist.resources import PLANAR_SCENE, model_file
-
-FloatArray = NDArray[np.float64]
 
 PALM_GEOM = "palm"
 FINGER_ROD_GEOMS = ("finger_left_rod", "finger_right_rod")

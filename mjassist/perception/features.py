@@ -15,12 +15,10 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from mjassist.arrays import FloatArray
+from mjassist.arrays import FloatArray, IntArray
 from mjassist.errors import InvalidArgumentError
 from mjassist.perception.sensing import RangeScan, range_scan
 from mjassist.scene.scene import Scene
-
-IntArray = NDArray[np.int64]
 
 DEFAULT_RADIUS_M = 0.005
 MAX_NEIGHBOURS = 32

@@ -11,15 +11,12 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-from numpy.typing import NDArray
 
-from mjassist.arrays import FloatArray
+from mjassist.arrays import FloatArray, IntArray
 from mjassist.errors import InvalidArgumentError
 from mjassist.geometry import plane, se2
 from mjassist.scene.objects import OBJECT_GROUP
 from mjassist.scene.scene import Scene
-
-IntArray = NDArray[np.int64]
 
 VIEWPOINT_SITES = (
     "scanner_top",
