@@ -238,7 +238,7 @@ class Assistant:
         self._first = False
         if self.estimator is None:
             return self._unassisted(user_velocity, keys, events)
-        est = self.estimator.update(pose, user_velocity)
+        est = self.estimator.update_checked(pose, user_velocity)
         sel, idle = est.selected, _idle(*user_velocity.tolist())
         if idle and not self._closing:
             resting = self._resting_on(pose, est.steps_to_go)

@@ -204,8 +204,11 @@ class IntentEstimator:
     def update(self, pose: ArrayLike, user_velocity: ArrayLike) -> IntentEstimate:
         """Advance one control step from gripper ``pose`` (3,) and the user's (2,) m/s (as
         ``checked_pose`` and ``checked_velocity`` take them)."""
-        pose = checked_pose(pose)
-        user_velocity = checked_velocity(user_velocity)
+        return self.update_checked(checked_pose(pose), checked_velocity(user_velocity))
+
+    def update_checked(self, pose: FloatArray, user_velocity: FloatArray) -> IntentEstimate:
+        """``update`` for a caller that has already checked its ``pose`` (3,) and velocity (2,)
+        with ``checked_pose`` / ``checked_velocity`` (the assistant does, every step)."""
         bank = self.bank
         if len(bank) == 0:
             empty = np.zeros(0)
