@@ -1,7 +1,10 @@
 """The mjassist dm_control task suite (shipped inside the package as ``mjassist.tasks``).
 
-Loaded like dm_control's own suite (whose ``suite.load`` only knows its own domains)::
+Loaded like dm_control's own suite (whose ``suite.load`` only knows its own domains). As with
+dm_control, choose the GL backend before the first import (``MUJOCO_GL=egl`` renders offscreen
+without a display; importing mjassist changes no environment)::
 
+    import os; os.environ.setdefault("MUJOCO_GL", "egl")
     from mjassist import tasks
     env = tasks.load("planar_grasp", "assisted", task_kwargs={"random": 0})
     time_step = env.reset()
@@ -19,7 +22,6 @@ from collections.abc import Mapping
 from types import ModuleType
 from typing import Any
 
-import mjassist  # noqa: F401  (first: it chooses the offscreen GL backend before mujoco loads)
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
 
 from . import planar_grasp
