@@ -27,7 +27,7 @@ class Mode(StrEnum):
             return cls(value)  # type: ignore[arg-type]  # any value: a bad one is the error below
         except ValueError:
             raise InvalidArgumentError(
-                f"unknown mode {value!r}; choose one of {[m.value for m in cls]}"
+                f"unknown mode {value!r:.80}; choose one of {[m.value for m in cls]}"
             ) from None
 
 

@@ -23,7 +23,6 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from enum import StrEnum
 from typing import ClassVar
 
 import numpy as np
@@ -34,30 +33,11 @@ from mjassist.assistance.lqr import GainTable
 from mjassist.assistance.trajectory import TrajectoryBank
 from mjassist.checks import brief as _brief
 from mjassist.checks import real as _real
-from mjassist.errors import InvalidArgumentError, InvalidTypeError
+from mjassist.errors import InvalidTypeError
+from mjassist.names import Mode
 
 BASIN_CUTOFF = 3.0  # basin widths beyond which the weight is exactly 0
 MAX_PULL = 100.0  # beyond this the feedback saturates the servos anyway (K ~ 1-1.6 1/s)
-
-
-class Mode(StrEnum):
-    """The arbitration modes, one ``ARBITRATIONS`` class each."""
-
-    MANUAL = "manual"
-    PAPER = "paper"
-    GREEDY = "greedy"
-    BAYES = "bayes"
-    BLEND = "blend"
-
-    @classmethod
-    def parse(cls, value: object) -> Mode:
-        """``value`` as a Mode; an unknown one raises InvalidArgumentError listing the valid."""
-        try:
-            return cls(value)  # type: ignore[arg-type]  # any value: a bad one is the error below
-        except ValueError:
-            raise InvalidArgumentError(
-                f"unknown mode {_brief(value)}; choose one of {[m.value for m in cls]}"
-            ) from None
 
 
 @dataclass(frozen=True)
