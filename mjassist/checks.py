@@ -7,6 +7,7 @@ import math
 import numbers
 
 import numpy as np
+from numpy.typing import NDArray
 
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
 
@@ -52,3 +53,22 @@ def interval(lo: float, hi: float, lo_open: bool = False) -> str:
     if hi == math.inf:
         return "finite" if lo == -math.inf else f"finite and {'>' if lo_open else '>='} {lo}"
     return f"in {'(' if lo_open else '['}{lo}, {hi}]"
+
+
+_FLOAT64 = np.dtype(np.float64)
+
+
+def real_array(value: object, name: str, shape: tuple[int, ...], want: str) -> NDArray[np.float64]:
+    """``value`` as a float64 array of ``shape``; InvalidTypeError unless it holds real numbers,
+    InvalidArgumentError for another shape (``want`` says what is valid). Finiteness is the caller's."""
+    if type(value) is np.ndarray and value.dtype is _FLOAT64 and value.shape == shape:
+        return value  # the common case, every control step
+    try:
+        arr = np.asarray(value)  # type: ignore[call-overload]  # any value: a bad one is refused here
+    except (TypeError, ValueError) as err:  # ragged nesting
+        raise InvalidTypeError(f"{name} must be {want}; got {brief(value)}") from err
+    if arr.dtype.kind not in "iuf":
+        raise InvalidTypeError(f"{name} must be {want}; got {arr.dtype} {brief(value)}")
+    if arr.shape != shape:
+        raise InvalidArgumentError(f"{name} must be {want}; got shape {arr.shape}: {brief(value)}")
+    return arr.astype(np.float64, copy=False)

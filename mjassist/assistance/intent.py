@@ -27,6 +27,7 @@ from mjassist.arrays import FloatArray, IntArray
 from mjassist.assistance.trajectory import TrajectoryBank
 from mjassist.checks import brief as _brief
 from mjassist.checks import real as _real
+from mjassist.checks import real_array
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
 from mjassist.geometry.space import SE2
 
@@ -37,27 +38,10 @@ IDLE_SPEED_M_S = 1e-3
 MAX_ABS_POSITION_M = 1e3
 MAX_ABS_SPEED_M_S = 1e3
 MAX_COST_WEIGHT = 1e6  # SelectionCost weights (q_pos, r_vel, theta_weight) are in [0, 1e6]
-_FLOAT64 = np.dtype(np.float64)
-
-
-def _real_array(value: ArrayLike, name: str, shape: tuple[int, ...], want: str) -> FloatArray:
-    if type(value) is np.ndarray and value.dtype is _FLOAT64 and value.shape == shape:
-        return value  # the common case, every control step
-    try:
-        arr = np.asarray(value)
-    except (TypeError, ValueError) as err:  # ragged nesting
-        raise InvalidTypeError(f"{name} must be {want}; got {_brief(value)}") from err
-    if arr.dtype.kind not in "iuf":
-        raise InvalidTypeError(f"{name} must be {want}; got {arr.dtype} {_brief(value)}")
-    if arr.shape != shape:
-        raise InvalidArgumentError(f"{name} must be {want}; got shape {arr.shape}: {_brief(value)}")
-    return arr.astype(np.float64, copy=False)
-
-
 def checked_pose(pose: ArrayLike, name: str = "pose") -> FloatArray:
     """``pose`` as a (3,) float array (x, z, theta): finite, |x|, |z| <= MAX_ABS_POSITION_M.
     InvalidTypeError unless it holds real numbers, InvalidArgumentError for a bad shape or value."""
-    arr = _real_array(pose, name, (3,), "3 finite numbers (x, z, theta)")
+    arr = real_array(pose, name, (3,), "3 finite numbers (x, z, theta)")
     x, z, theta = float(arr[0]), float(arr[1]), float(arr[2])
     if not (math.isfinite(x) and math.isfinite(z) and math.isfinite(theta)):
         raise InvalidArgumentError(f"{name} must be 3 finite numbers (x, z, theta); got {_brief(pose)}")
@@ -71,7 +55,7 @@ def checked_pose(pose: ArrayLike, name: str = "pose") -> FloatArray:
 
 def checked_velocity(velocity: ArrayLike, name: str = "user velocity") -> FloatArray:
     """``velocity`` as a (2,) float array (m/s), finite, each component within MAX_ABS_SPEED_M_S."""
-    arr = _real_array(velocity, name, (2,), "2 finite numbers (m/s)")
+    arr = real_array(velocity, name, (2,), "2 finite numbers (m/s)")
     vx, vz = float(arr[0]), float(arr[1])
     if not (math.isfinite(vx) and math.isfinite(vz)):
         raise InvalidArgumentError(f"{name} must be 2 finite numbers (m/s); got {_brief(velocity)}")

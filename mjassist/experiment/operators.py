@@ -27,6 +27,7 @@ from numpy.typing import ArrayLike
 from mjassist.arrays import FloatArray
 from mjassist.checks import brief as _brief
 from mjassist.checks import real as _real
+from mjassist.checks import real_array
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
 from mjassist.geometry.space import SE2
 from mjassist.grasping.grasps import approach_axis
@@ -59,15 +60,7 @@ def _flag(name: str, value: object) -> bool:
 
 def _array(name: str, value: object, shape: tuple[int, ...], want: str) -> FloatArray:
     """``value`` as a finite float64 array of ``shape`` with positions within MAX_ABS_POSITION_M."""
-    try:
-        arr = np.asarray(value)
-    except (TypeError, ValueError) as err:  # ragged nesting
-        raise InvalidTypeError(f"{name} must be {want}; got {_brief(value)}") from err
-    if arr.dtype.kind not in "iuf":
-        raise InvalidTypeError(f"{name} must be {want}; got {arr.dtype} {_brief(value)}")
-    if arr.shape != shape:
-        raise InvalidArgumentError(f"{name} must be {want}; got shape {arr.shape}")
-    arr = arr.astype(np.float64, copy=False)
+    arr = real_array(value, name, shape, want)
     if not np.all(np.isfinite(arr)) or np.abs(SE2.translation(arr)).max() > MAX_ABS_POSITION_M:
         raise InvalidArgumentError(
             f"{name} must be {want}, |x|, |z| <= {MAX_ABS_POSITION_M:g} m; got {_brief(value)}"
