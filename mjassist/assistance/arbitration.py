@@ -168,20 +168,30 @@ class BayesArbitration(Arbitration):
         super().__init__(setup)
         self._k_pos, self._k_last = setup.gains.k_pos, len(setup.gains) - 1
         self._pull, self._basin_m = setup.pull, setup.basin_m
+        # Gains at least as long as the bank (as the assistant solves them): steps to go never
+        # pass the table's end, and np.minimum(steps, k_last) would change nothing.
+        self._clip_steps = self._k_last < setup.bank.states.shape[1] - 1
 
     def arbitrate(
         self, velocity: FloatArray, est: IntentEstimate | None, selected: int
     ) -> tuple[FloatArray, float]:
         assert est is not None  # intent is set: the assistant always passes one
         d = est.distance_m / self._basin_m
-        basin = np.where(d < BASIN_CUTOFF, np.exp(-0.5 * d * d), 0.0)  # (m,)
-        w = self._pull * est.belief * basin
-        gain = self._k_pos[np.minimum(est.steps_to_go, self._k_last)]
+        # basin = exp(-d^2 / 2), exactly 0 from BASIN_CUTOFF on: (-0.5 d) d, as written out once.
+        basin = np.multiply(d, -0.5)
+        basin *= d
+        np.exp(basin, out=basin)
+        basin *= d < BASIN_CUTOFF
+        # pull x belief x basin; a pull of 1 multiplies nothing (1.0 * x is x, bit for bit).
+        w = est.belief * basin if self._pull == 1.0 else self._pull * est.belief * basin
+        weight = float(w.sum())
+        steps = est.steps_to_go
+        w *= self._k_pos[np.minimum(steps, self._k_last) if self._clip_steps else steps]
         # sum_k w_k K_k (x_hat_k - x_g,k). Taken as one complex dot product (x + i z), as v0.2
         # did: a real (m,) @ (m, 2) sums in another order and moves results in the last bit.
-        pull = complex((w * gain) @ est.offset.view(np.complex128)[:, 0])
+        pull = complex(w @ est.offset.view(np.complex128)[:, 0])
         ux, uz = velocity.tolist()
-        return np.array([ux - pull.real, uz - pull.imag]), float(w.sum())
+        return np.array([ux - pull.real, uz - pull.imag]), weight
 
 
 ARBITRATIONS: dict[Mode, type[Arbitration]] = {

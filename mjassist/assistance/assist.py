@@ -29,12 +29,12 @@ from mjassist.assistance.arbitration import (
     checked_arbitration,
 )
 from mjassist.assistance.intent import (
-    IDLE_SPEED_M_S,
     IntentEstimate,
     IntentEstimator,
     check_options,
     checked_pose,
     checked_velocity,
+    idle_input,
 )
 from mjassist.assistance.lqr import PAPER_SCHEDULE, CostSchedule, GainTable, solve_gains
 from mjassist.assistance.trajectory import TrajectoryBank
@@ -136,6 +136,30 @@ class StepInfo:
     phase: IntArray
     weight: float
     events: tuple[str, ...]
+
+    @classmethod
+    def _of(
+        cls,
+        mode: Mode,
+        selected: int,
+        costs: FloatArray,
+        belief: FloatArray,
+        phase: IntArray,
+        weight: float,
+        events: tuple[str, ...],
+    ) -> StepInfo:
+        """The assistant's every step: the frozen dataclass without its per-field setattr calls."""
+        info = object.__new__(cls)
+        info.__dict__.update(
+            mode=mode,
+            selected=selected,
+            costs=costs,
+            belief=belief,
+            phase=phase,
+            weight=weight,
+            events=events,
+        )
+        return info
 
 
 class Assistant:
@@ -239,7 +263,7 @@ class Assistant:
         if self.estimator is None:
             return self._unassisted(user_velocity, keys, events)
         est = self.estimator.update_checked(pose, user_velocity)
-        sel, idle = est.selected, _idle(*user_velocity.tolist())
+        sel, idle = est.selected, idle_input(*user_velocity.tolist())
         if idle and not self._closing:
             resting = self._resting_on(pose, est.steps_to_go)
             if resting >= 0 and resting != sel:
@@ -251,7 +275,7 @@ class Assistant:
         velocity = self._assisted_hand(pose, est, sel, weight, idle, velocity, events)
         if self._closing:
             velocity = user_velocity  # closed: the hand is the user's again (to lift)
-        info = StepInfo(self.mode, sel, est.costs, est.belief, est.phase, weight, tuple(events))
+        info = StepInfo._of(self.mode, sel, est.costs, est.belief, est.phase, weight, tuple(events))
         return self._command(velocity), info
 
     def _assisted_hand(
@@ -353,13 +377,3 @@ class Assistant:
         if math.isfinite(aperture):  # as Command would check it: the bank's apertures are not
             return Command._checked(v, self._theta, aperture, self._closing, self.hand)
         return Command(v, self._theta, aperture, self._closing, self.hand)
-
-
-def _idle(vx: float, vz: float) -> bool:
-    """Whether np.hypot(vx, vz) < IDLE_SPEED_M_S (keys released). math.hypot decides it at a
-    tenth of the cost: both are within a few ulps of the exact speed, so they agree unless it is
-    within 1e-9 (relative) of the threshold, where np.hypot's own result decides as it always did."""
-    speed = math.hypot(vx, vz)
-    if abs(speed - IDLE_SPEED_M_S) > 1e-9 * IDLE_SPEED_M_S:
-        return speed < IDLE_SPEED_M_S
-    return bool(np.hypot(vx, vz) < IDLE_SPEED_M_S)

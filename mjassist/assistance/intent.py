@@ -38,6 +38,8 @@ IDLE_SPEED_M_S = 1e-3
 MAX_ABS_POSITION_M = 1e3
 MAX_ABS_SPEED_M_S = 1e3
 MAX_COST_WEIGHT = 1e6  # SelectionCost weights (q_pos, r_vel, theta_weight) are in [0, 1e6]
+
+
 def checked_pose(pose: ArrayLike, name: str = "pose") -> FloatArray:
     """``pose`` as a (3,) float array (x, z, theta): finite, |x|, |z| <= MAX_ABS_POSITION_M.
     InvalidTypeError unless it holds real numbers, InvalidArgumentError for a bad shape or value."""
@@ -66,10 +68,21 @@ def checked_velocity(velocity: ArrayLike, name: str = "user velocity") -> FloatA
     return arr
 
 
+def idle_input(vx: float, vz: float) -> bool:
+    """Whether np.hypot(vx, vz) < IDLE_SPEED_M_S (keys released). math.hypot decides it at a
+    tenth of the cost: both are within a few ulps of the exact speed, so they agree unless it is
+    within 1e-9 (relative) of the threshold, where np.hypot's own result decides as it always did."""
+    speed = math.hypot(vx, vz)
+    if abs(speed - IDLE_SPEED_M_S) > 1e-9 * IDLE_SPEED_M_S:
+        return speed < IDLE_SPEED_M_S
+    return bool(np.hypot(vx, vz) < IDLE_SPEED_M_S)
+
+
 # The bayes likelihood exp(-beta cost) per control step. The cost is dominated by the squared
 # velocity mismatch (m/s)^2 with R = 1: a candidate whose velocity differs from the user's by
 # 0.05 m/s (half the keypad's 0.1 m/s) costs 0.0025 and loses a factor e of belief each step.
 BELIEF_BETA = 400.0
+
 
 class IntentMode(StrEnum):
     PAPER = "paper"
@@ -119,6 +132,30 @@ class IntentEstimate:
     distance_m: FloatArray
     offset: FloatArray
 
+    @classmethod
+    def _of(
+        cls,
+        costs: FloatArray,
+        belief: FloatArray,
+        selected: int,
+        phase: IntArray,
+        steps_to_go: IntArray,
+        distance_m: FloatArray,
+        offset: FloatArray,
+    ) -> IntentEstimate:
+        """The estimator's every step: the frozen dataclass without its per-field setattr calls."""
+        est = object.__new__(cls)
+        est.__dict__.update(
+            costs=costs,
+            belief=belief,
+            selected=selected,
+            phase=phase,
+            steps_to_go=steps_to_go,
+            distance_m=distance_m,
+            offset=offset,
+        )
+        return est
+
 
 class IntentEstimator:
     """Stateful estimator over one ``TrajectoryBank``; call ``reset`` at the start of a reach."""
@@ -156,17 +193,27 @@ class IntentEstimator:
         t = bank.states.shape[1]
         self._base = self._rows * t
         self._theta = SE2.angle(bank.states).ravel()
-        # Positions and velocities as complex x + i z, padded by PAD copies of each end (the bank
-        # already repeats a trajectory's last waypoint after its end), flattened: a window around
-        # the phase is then one gather with no clipping, and this runs every control step.
+        # Positions and velocities as complex x + i z, padded by PAD entries at each end and
+        # flattened: a window around the phase is then one gather with no clipping, and this runs
+        # every control step. After the end, copies of the last waypoint (the bank already repeats
+        # it): argmin finds the real end first. Before the start, positions at infinity, never
+        # nearest, so the phase cannot fall below 0; velocities there are copies of the first.
         pad = PHASE_WINDOW + 1
         xz = bank.states[..., 0] + 1j * bank.states[..., 1]
         uv = bank.velocities[..., 0] + 1j * bank.velocities[..., 1]
-        self._p = np.pad(xz, ((0, 0), (pad, pad)), mode="edge").ravel()
+        p = np.pad(xz, ((0, 0), (pad, pad)), mode="edge")
+        p[:, :pad] = complex(math.inf, math.inf)
+        self._p = p.ravel()
         self._v = np.pad(uv, ((0, 0), (pad, pad)), mode="edge").ravel()
+        self._m = m
         start = self._rows * (t + 2 * pad) + pad  # flat index of each trajectory's waypoint 0
         self._window = start[:, None] + self._offsets  # (m, 2W + 1) around phase 0
         self._corner = start[:, None] + np.array([-1, 0, 1])
+        # The discount e^(-decay tau) per steps to go, from -(T - 1) to T - 1 (index steps + T - 1):
+        # the same exp of the same numbers as computing it each step, looked up instead.
+        c = self.cost
+        self._discount = np.exp(-c.decay_per_s * np.arange(1 - t, t) * bank.dt_s) if c.discount else None
+        self._discount_at = t - 1
         self._one_hot = np.eye(m)
         self._one_hot.setflags(write=False)
         self.phase = np.zeros(m, np.int64)
@@ -194,42 +241,60 @@ class IntentEstimator:
         """``update`` for a caller that has already checked its ``pose`` (3,) and velocity (2,)
         with ``checked_pose`` / ``checked_velocity`` (the assistant does, every step)."""
         bank = self.bank
-        if len(bank) == 0:
+        if self._m == 0:
             empty = np.zeros(0)
             none = np.zeros(0, np.int64)
             return IntentEstimate(empty, empty, -1, none, none, empty, np.zeros((0, 2)))
-        predicted = complex(pose[0] + user_velocity[0] * bank.dt_s, pose[1] + user_velocity[1] * bank.dt_s)
+        x, z = pose[0], pose[1]
+        ux, uz = user_velocity[0], user_velocity[1]
+        predicted = complex(x + ux * bank.dt_s, z + uz * bank.dt_s)
         d = self._p[self._window + self.phase[:, None]] - predicted
-        d2 = np.square(d.real) + np.square(d.imag)
+        d2 = np.square(d.real)
+        d2 += np.square(d.imag)
         best = d2.argmin(axis=1)
         dist2 = d2[self._rows, best]
-        # Ties with the padding before waypoint 0 resolve to the padding: clip to 0 (the padding
-        # after the end ties with the real end, which argmin finds first).
-        self.phase = np.maximum(self.phase + self._offsets[best], 0)
+        phase = self.phase + best
+        phase -= PHASE_WINDOW
+        self.phase = phase
         # A user turns a corner (onto the approach) a step early or late: compare the input with
         # the trajectory's velocity at the phase and its two neighbours and keep the closest.
-        dv = self._v[self._corner + self.phase[:, None]] - complex(user_velocity[0], user_velocity[1])
-        vel2 = np.square(dv.real) + np.square(dv.imag)
-        steps = self._last - self.phase
+        dv = self._v[self._corner + phase[:, None]] - complex(ux, uz)
+        vel2 = np.square(dv.real)
+        vel2 += np.square(dv.imag)
+        # Pairwise minima: the same numbers as vel2.min(axis=1), at half its cost on (m, 3).
+        vel = np.minimum(vel2[:, 0], vel2[:, 1])
+        np.minimum(vel, vel2[:, 2], out=vel)
+        steps = self._last - phase
         c = self.cost
-        pos = c.q_pos * dist2
-        vel = c.r_vel * vel2.min(axis=1)
-        if c.discount:
-            scale = np.exp(-c.decay_per_s * steps * bank.dt_s)
+        # A weight of 1 (the corrected rule's) multiplies nothing: x * 1.0 is x, bit for bit.
+        pos = dist2 if c.q_pos == 1.0 else c.q_pos * dist2
+        if c.r_vel != 1.0:
+            vel *= c.r_vel
+        if self._discount is not None:
+            scale = self._discount[steps + self._discount_at]
             pos, vel = pos * scale, vel * scale
         costs = pos + vel
         if c.theta_weight:
-            dtheta = SE2.angle_difference(SE2.angle(pose), self._theta[self.phase + self._base])
-            costs = costs + c.theta_weight * dtheta * dtheta
+            dtheta = SE2.angle_difference(SE2.angle(pose), self._theta[phase + self._base])
+            costs += c.theta_weight * dtheta * dtheta
         if self.mode is IntentMode.BAYES:
-            self._update_belief(costs, float(np.hypot(*user_velocity)) < IDLE_SPEED_M_S)
+            self._update_belief(costs, idle_input(float(ux), float(uz)))
         else:
             self.selected = int(costs.argmin())
             self.belief = self._one_hot[self.selected]  # read-only rows: no copy per step
         # The waypoints are searched as complex x + i z (one gather per window); what leaves the
         # estimator is real: (m, 2) rows of (x, z), a view of the same numbers, not a copy.
-        offset = (-d[self._rows, best]).view(np.float64).reshape(-1, 2)
-        return IntentEstimate(costs, self.belief, self.selected, self.phase, steps, np.sqrt(dist2), offset)
+        offset = d[self._rows, best]
+        np.negative(offset, out=offset)
+        return IntentEstimate._of(
+            costs,
+            self.belief,
+            self.selected,
+            phase,
+            steps,
+            np.sqrt(dist2),
+            offset.view(np.float64).reshape(-1, 2),
+        )
 
     def select(self, k: int) -> None:
         """Override the selection (the assistant does when the hand rests on candidate k's grasp)."""
@@ -246,13 +311,23 @@ class IntentEstimator:
         if idle:  # no evidence: drift back toward not knowing
             b = (1.0 - self.idle_relax) * self.belief + self.idle_relax / m
         else:
-            logb = np.log(np.maximum(self.belief, 1e-300)) - self.beta * (costs - costs.min())
-            b = np.exp(logb - logb.max())
-        self.belief = _cap(b / b.sum(), self.cap) if m > 1 else np.ones(1)
-        self.belief.setflags(write=False)  # handed out in estimates without a copy
-        top = int(np.argmax(self.belief))
+            # x[x.argmin()] is x.min() (NaN included: both take the first), at a third of the cost.
+            evidence = costs - costs[costs.argmin()]
+            evidence *= self.beta
+            logb = np.maximum(self.belief, 1e-300)
+            np.log(logb, out=logb)
+            logb -= evidence
+            logb -= logb[logb.argmax()]
+            b = np.exp(logb, out=logb)
+        if m > 1:
+            b /= b.sum()
+            top = _cap(b, self.cap)
+        else:
+            b, top = np.ones(1), 0
+        b.setflags(write=False)  # handed out in estimates without a copy
+        self.belief = b
         s = self.selected
-        if s < 0 or (top != s and self.belief[top] > self.belief[s] + self.hysteresis):
+        if s < 0 or (top != s and b[top] > b[s] + self.hysteresis):
             self.selected = top
 
 
@@ -277,12 +352,18 @@ def check_options(
         _real(name, v, lo, hi)
 
 
-def _cap(b: FloatArray, cap: float) -> FloatArray:
-    """Clip the largest belief at ``cap`` and give the excess to the others pro rata."""
-    i = int(np.argmax(b))
-    if b[i] <= cap:
-        return b
-    rest = 1.0 - b[i]
-    out = b * ((1.0 - cap) / rest) if rest > 0 else np.full_like(b, (1.0 - cap) / (len(b) - 1))
-    out[i] = cap
-    return out
+def _cap(b: FloatArray, cap: float) -> int:
+    """Clip the largest belief in ``b`` (in place) at ``cap`` and give the excess to the others pro
+    rata; the index of the largest belief afterwards (first of ties, as argmax)."""
+    i = int(b.argmax())
+    top = b[i]
+    if top <= cap:
+        return i
+    rest = 1.0 - top
+    if rest > 0:
+        b *= (1.0 - cap) / rest
+    else:
+        b[:] = (1.0 - cap) / (len(b) - 1)
+    b[i] = cap
+    # The others now hold at most 1 - cap: below cap when cap > 1/2, else argmax decides again.
+    return i if cap > 0.5 else int(b.argmax())

@@ -54,8 +54,9 @@ def wrap_angle(theta_rad: ArrayLike) -> FloatArray:
 def angle_difference(theta_a_rad: ArrayLike, theta_b_rad: ArrayLike) -> FloatArray:
     """The signed angle from b to a, in [-pi, pi] (rad): ``atan2(sin d, cos d)`` of d = a - b,
     the form every distance between planar orientations uses. Broadcasts."""
-    d = np.asarray(theta_a_rad, dtype=np.float64) - np.asarray(theta_b_rad, dtype=np.float64)
-    return np.angle(np.exp(1j * d))
+    d = np.subtract(theta_a_rad, theta_b_rad, dtype=np.float64)
+    unit = np.exp(1j * d)
+    return np.arctan2(unit.imag, unit.real)  # np.angle(unit), without its wrapper's overhead
 
 
 def wrap_angle_scalar(theta_rad: float) -> float:
