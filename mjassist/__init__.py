@@ -15,13 +15,13 @@ from mjassist._version import __version__
 # Which module defines each public name.
 _MODULES: dict[str, tuple[str, ...]] = {
     "mjassist.grasping.antipodal": ("antipodal_grasps",),
-    "mjassist.assistance.assist": (
-        "Assistant",
+    "mjassist.assistance.assist": ("Assistant",),
+    "mjassist.assistance.command": (
         "Command",
-        "Mode",
         "StepInfo",
         "UserInput",
     ),
+    "mjassist.names": ("Mode",),
     "mjassist.grasping.contact_model": (
         "ContactModel",
         "LinkContacts",
@@ -112,10 +112,8 @@ _MODULES: dict[str, tuple[str, ...]] = {
         "TrajectoryBank",
         "plan_trajectories",
     ),
-    "mjassist.experiment.trial": (
-        "TrialSetup",
-        "run_trial",
-    ),
+    "mjassist.experiment.setup": ("TrialSetup",),
+    "mjassist.experiment.trial": ("run_trial",),
     "mjassist.experiment.trial_log": (
         "Event",
         "TrialLog",
@@ -134,7 +132,8 @@ _EXPORTS = {name: module for module, names in _MODULES.items() for name in names
 _SUBMODULES = {"se2": "mjassist.geometry.se2", "tasks": "mjassist.tasks"}
 
 if TYPE_CHECKING:
-    from mjassist.assistance.assist import Assistant, Command, Mode, StepInfo, UserInput
+    from mjassist.assistance.assist import Assistant
+    from mjassist.assistance.command import Command, StepInfo, UserInput
     from mjassist.assistance.intent import IntentEstimate, IntentEstimator, IntentMode, SelectionCost
     from mjassist.assistance.lqr import PAPER_SCHEDULE, CostSchedule, GainTable, solve_gains
     from mjassist.assistance.plan import AssistancePlan, plan_assistance
@@ -160,8 +159,9 @@ if TYPE_CHECKING:
         ScriptedOperator,
         SimulatedParticipant,
     )
+    from mjassist.experiment.setup import TrialSetup
     from mjassist.experiment.study import StudyConfig, run_study
-    from mjassist.experiment.trial import TrialSetup, run_trial
+    from mjassist.experiment.trial import run_trial
     from mjassist.experiment.trial_log import Event, TrialLog
     from mjassist.geometry import se2  # mjassist.tasks ships from tasks/ and loads on first use
     from mjassist.grasping.antipodal import antipodal_grasps
@@ -174,6 +174,7 @@ if TYPE_CHECKING:
     from mjassist.grasping.select import GraspSet
     from mjassist.grasping.verify import verify_grasp, verify_grasps
     from mjassist.hands.gripper import GripperIndex
+    from mjassist.names import Mode
     from mjassist.perception.features import SurfaceFeatures, estimate_features, scan
     from mjassist.perception.sensing import RangeScan, range_scan
     from mjassist.scene.objects import ObjectInfo, ShapeKind

@@ -301,8 +301,9 @@ def cmd_trial(args: argparse.Namespace, outputs: Outputs) -> int:
 
     from mjassist.experiment.metrics import metrics
     from mjassist.experiment.operators import ParticipantParams
+    from mjassist.experiment.setup import TrialSetup
     from mjassist.experiment.study import make_operator
-    from mjassist.experiment.trial import TrialSetup, run_trial
+    from mjassist.experiment.trial import run_trial
     from mjassist.outputs import atomic_path, check_out_dir, write_json
 
     if args.video:

@@ -24,7 +24,7 @@ from mjassist.assistance.plan import sense_and_plan
 from mjassist.assistance.trajectory import CONTROL_DT_S
 from mjassist.errors import InvalidArgumentError, InvalidTypeError, SceneError
 from mjassist.experiment.phases import TASK_PHASES
-from mjassist.experiment.trial import SETUP_ATTEMPTS, TrialSetup
+from mjassist.experiment.setup import SETUP_ATTEMPTS, TrialSetup
 from mjassist.geometry import se2
 from mjassist.geometry.space import SE2
 from mjassist.grasping.contact_model import ContactModel

@@ -63,11 +63,12 @@ from dm_control.utils import containers
 from dm_env import specs
 
 from mjassist.arrays import FloatArray
-from mjassist.assistance.assist import Assistant, Mode, StepInfo
+from mjassist.assistance.assist import Assistant, Mode
+from mjassist.assistance.command import StepInfo
 from mjassist.errors import InvalidArgumentError
 from mjassist.experiment.operators import KEYPAD_SPEED_M_S
 from mjassist.experiment.phases import SUCCESS_RISE_M, TASK_PHASES, Phase, PhaseMachine
-from mjassist.experiment.trial import TrialSetup
+from mjassist.experiment.setup import TrialSetup
 from mjassist.geometry.space import SE2
 from mjassist.grasping.generate import DEFAULT_SAMPLES
 from mjassist.resources import PLANAR_SCENE, model_file

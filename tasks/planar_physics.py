@@ -1,5 +1,5 @@
 """The ``planar_grasp`` domain's physics: named accessors, so rewards read like prose. (An
-episode's setup is a ``mjassist.experiment.trial.TrialSetup``.)"""
+episode's setup is a ``mjassist.experiment.setup.TrialSetup``.)"""
 
 from __future__ import annotations
 

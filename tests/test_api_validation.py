@@ -12,7 +12,8 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from mjassist.assistance.assist import Assistant, Command, Mode, UserInput
+from mjassist.assistance.assist import Assistant, Mode
+from mjassist.assistance.command import Command, UserInput
 from mjassist.assistance.intent import IntentEstimator, SelectionCost
 from mjassist.assistance.lqr import (
     MAX_GAIN_STEPS,

@@ -26,7 +26,8 @@ from mjassist.assistance.arbitration import (
     PaperArbitration,
     _lead,
 )
-from mjassist.assistance.assist import Assistant, Mode, UserInput
+from mjassist.assistance.assist import Assistant, Mode
+from mjassist.assistance.command import UserInput
 from mjassist.assistance.intent import IntentEstimate, IntentMode
 from mjassist.assistance.lqr import PAPER_SCHEDULE, solve_gains
 from mjassist.assistance.trajectory import TrajectoryBank

@@ -10,7 +10,8 @@ import pytest
 from conftest import generated
 
 import mjassist as mja
-from mjassist.assistance.assist import MAX_SPEED_M_S, Assistant, Mode, UserInput
+from mjassist.assistance.assist import MAX_SPEED_M_S, Assistant, Mode
+from mjassist.assistance.command import UserInput
 from mjassist.assistance.intent import IntentEstimator
 from mjassist.assistance.trajectory import TrajectoryBank, plan_trajectories
 from mjassist.errors import InvalidArgumentError

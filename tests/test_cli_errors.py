@@ -93,12 +93,12 @@ def test_out_on_a_read_only_filesystem(tmp_path, capsys, monkeypatch) -> None:
 
 
 def test_video_size_is_checked_before_the_trial(tmp_path, capsys, monkeypatch) -> None:
-    import mjassist.experiment.trial
+    import mjassist.experiment.setup
 
     def never(*_args, **_kwargs):
         raise AssertionError("the trial was prepared before its arguments were checked")
 
-    monkeypatch.setattr(mjassist.experiment.trial.TrialSetup, "prepare", never)
+    monkeypatch.setattr(mjassist.experiment.setup.TrialSetup, "prepare", never)
     assert main(["trial", "--video", "--width", "321", "--out", str(tmp_path / "t")]) == 2
     assert "even" in _error_line(capsys)
 

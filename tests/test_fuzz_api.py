@@ -22,7 +22,8 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 from test_api_validation import BANK, FEATURES, LINK, START, synthetic_link
 
-from mjassist.assistance.assist import Assistant, Command, Mode, UserInput
+from mjassist.assistance.assist import Assistant, Mode
+from mjassist.assistance.command import Command, UserInput
 from mjassist.assistance.intent import IntentEstimator, IntentMode, SelectionCost
 from mjassist.assistance.lqr import (
     MAX_GAIN_STEPS,

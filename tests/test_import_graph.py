@@ -92,7 +92,7 @@ def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 
 def test_the_graph_is_read_correctly() -> None:
     graph = _graph()
-    assert "mjassist.scene.scene" in graph["mjassist.experiment.trial"]
+    assert "mjassist.scene.scene" in graph["mjassist.experiment.setup"]
     assert "mjassist.experiment.study" in graph["mjassist.cli"]  # an import inside a function
     # A cycle is found when there is one.
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]

@@ -34,7 +34,8 @@ from mjassist.experiment.phases import (
     PhaseSettings,
     Verdict,
 )
-from mjassist.experiment.trial import TrialSetup, run_trial
+from mjassist.experiment.setup import TrialSetup
+from mjassist.experiment.trial import run_trial
 
 DT = 0.04
 ROOT = Path(__file__).resolve().parents[1]

@@ -21,7 +21,7 @@ from dm_env import test_utils
 import mjassist as mja
 from mjassist import tasks
 from mjassist.experiment.phases import Phase
-from mjassist.experiment.trial import TrialSetup
+from mjassist.experiment.setup import TrialSetup
 
 planar_grasp = tasks.planar_grasp
 planar_physics = tasks.planar_physics

@@ -26,8 +26,9 @@ from mjassist.experiment.operators import (
     SimulatedParticipant,
     best_key,
 )
+from mjassist.experiment.setup import TrialSetup
 from mjassist.experiment.study import COLUMNS, StudyConfig, read_rows, run_study
-from mjassist.experiment.trial import TrialSetup, run_trial
+from mjassist.experiment.trial import run_trial
 from mjassist.experiment.trial_log import Event
 
 

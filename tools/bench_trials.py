@@ -22,8 +22,9 @@ import mujoco
 import numpy as np
 
 from mjassist.experiment.operators import KeyInput, ScriptedOperator
+from mjassist.experiment.setup import TrialSetup
 from mjassist.experiment.study import StudyConfig, run_study
-from mjassist.experiment.trial import TrialSetup, run_trial
+from mjassist.experiment.trial import run_trial
 from mjassist.viz.video import trial_frames
 
 

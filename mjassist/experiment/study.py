@@ -34,7 +34,8 @@ from mjassist.experiment.operators import (
     ScriptedOperator,
     SimulatedParticipant,
 )
-from mjassist.experiment.trial import TrialSetup, run_trial
+from mjassist.experiment.setup import TrialSetup
+from mjassist.experiment.trial import run_trial
 from mjassist.names import DEFAULT_MODES, MAX_OBJECTS, MODES, OPERATORS, Mode
 from mjassist.provenance import differences, versions
 

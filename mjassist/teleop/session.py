@@ -41,7 +41,7 @@ import numpy as np
 
 from mjassist.assistance.assist import Mode
 from mjassist.errors import InvalidArgumentError, MjassistError
-from mjassist.experiment.trial import TrialSetup
+from mjassist.experiment.setup import TrialSetup
 from mjassist.experiment.trial_log import TrialLog
 from mjassist.geometry.space import SE2
 from mjassist.scene.outline import body_pose

@@ -29,7 +29,8 @@ import mujoco
 from mjassist.arrays import FloatArray
 from mjassist.assistance.assist import Assistant, Mode
 from mjassist.experiment.operators import DIRECTIONS, STOP, KeyInput
-from mjassist.experiment.trial import TrialSetup, TrialStepper
+from mjassist.experiment.setup import TrialSetup
+from mjassist.experiment.trial import TrialStepper
 from mjassist.experiment.trial_log import Event, TrialLog
 from mjassist.scene.physics import check_health
 
