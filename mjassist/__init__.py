@@ -88,6 +88,7 @@ _MODULES: dict[str, tuple[str, ...]] = {
     ),
     "mjassist.assistance.plan": (
         "AssistancePlan",
+        "merge_near_duplicates",
         "plan_assistance",
     ),
     "mjassist.grasping.query": ("QueryDensity",),
@@ -113,6 +114,10 @@ _MODULES: dict[str, tuple[str, ...]] = {
         "plan_trajectories",
     ),
     "mjassist.experiment.setup": ("TrialSetup",),
+    "mjassist.experiment.evaluation": ("EvaluationConfig", "run_evaluation"),
+    "mjassist.experiment.strict": ("StrictMetrics", "strict_metrics"),
+    "mjassist.experiment.planner_operator": ("PathPlanningOperator", "PlannerParams"),
+    "mjassist.experiment.emg_operator": ("EmgOperator", "EmgParams"),
     "mjassist.experiment.trial": ("run_trial",),
     "mjassist.experiment.trial_log": (
         "Event",
@@ -136,7 +141,7 @@ if TYPE_CHECKING:
     from mjassist.assistance.command import Command, StepInfo, UserInput
     from mjassist.assistance.intent import IntentEstimate, IntentEstimator, IntentMode, SelectionCost
     from mjassist.assistance.lqr import PAPER_SCHEDULE, CostSchedule, GainTable, solve_gains
-    from mjassist.assistance.plan import AssistancePlan, plan_assistance
+    from mjassist.assistance.plan import AssistancePlan, merge_near_duplicates, plan_assistance
     from mjassist.assistance.trajectory import TrajectoryBank, plan_trajectories
     from mjassist.errors import (
         DataFileError,
@@ -147,6 +152,8 @@ if TYPE_CHECKING:
         SceneFileError,
         SimulationError,
     )
+    from mjassist.experiment.emg_operator import EmgOperator, EmgParams
+    from mjassist.experiment.evaluation import EvaluationConfig, run_evaluation
     from mjassist.experiment.metrics import TrialMetrics, metrics
     from mjassist.experiment.operators import (
         GoalSwitchingOperator,
@@ -159,7 +166,9 @@ if TYPE_CHECKING:
         ScriptedOperator,
         SimulatedParticipant,
     )
+    from mjassist.experiment.planner_operator import PathPlanningOperator, PlannerParams
     from mjassist.experiment.setup import TrialSetup
+    from mjassist.experiment.strict import StrictMetrics, strict_metrics
     from mjassist.experiment.study import StudyConfig, run_study
     from mjassist.experiment.trial import run_trial
     from mjassist.experiment.trial_log import Event, TrialLog
@@ -208,6 +217,9 @@ __all__ = [
     "CostSchedule",
     "DataFileError",
     "Demonstration",
+    "EmgOperator",
+    "EmgParams",
+    "EvaluationConfig",
     "Event",
     "GainTable",
     "GoalSwitchingOperator",
@@ -231,6 +243,8 @@ __all__ = [
     "Operator",
     "Outcome",
     "ParticipantParams",
+    "PathPlanningOperator",
+    "PlannerParams",
     "PoseKDE",
     "QueryDensity",
     "RangeScan",
@@ -243,6 +257,7 @@ __all__ = [
     "SimulatedParticipant",
     "SimulationError",
     "StepInfo",
+    "StrictMetrics",
     "StudyConfig",
     "SurfaceFeatures",
     "TrajectoryBank",
@@ -259,17 +274,20 @@ __all__ = [
     "estimate_features",
     "generate_grasps",
     "load_demo",
+    "merge_near_duplicates",
     "metrics",
     "plan_assistance",
     "plan_trajectories",
     "range_scan",
     "record_trial",
     "render_trial",
+    "run_evaluation",
     "run_study",
     "run_trial",
     "scan",
     "se2",
     "solve_gains",
+    "strict_metrics",
     "tasks",
     "trial_frames",
     "verify_grasp",

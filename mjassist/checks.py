@@ -48,6 +48,15 @@ def real(
     return v
 
 
+def flag(name: str, value: object) -> bool:
+    """``value`` as a bool (a numpy bool too); InvalidTypeError for anything else (0 and 1 included)."""
+    if value is True or value is False:
+        return value
+    if not isinstance(value, np.bool_):
+        raise InvalidTypeError(f"{name} must be a bool; got {brief(value)} of type {type(value).__name__}")
+    return bool(value)
+
+
 def interval(lo: float, hi: float, lo_open: bool = False) -> str:
     """The valid range in words: ``in [lo, hi]``, ``in (lo, hi]``, ``finite and >= lo``, ``finite``."""
     if hi == math.inf:

@@ -18,7 +18,19 @@ from typing import Any
 
 from mjassist._version import __version__
 from mjassist.errors import MjassistError
-from mjassist.names import DEFAULT_MODES, GRASP_METHODS, MAX_OBJECTS, MODES, OPERATORS
+from mjassist.names import (
+    ABLATION_NAMES,
+    BANKS,
+    DEFAULT_EVAL_MODES,
+    DEFAULT_EVAL_OPERATORS,
+    DEFAULT_MODES,
+    EVAL_OPERATORS,
+    GRASP_METHODS,
+    MAX_OBJECTS,
+    MODES,
+    OPERATORS,
+    SPLITS,
+)
 
 log = logging.getLogger("mjassist")
 
@@ -354,6 +366,7 @@ def cmd_study(args: argparse.Namespace, outputs: Outputs) -> int:
         seed=args.seed,
         timeout_s=args.timeout,
         scene_file=str(args.scene) if args.scene is not None else None,
+        bank=args.bank,
     )
     out = args.out if args.out is not None else Path("out/study")
     if (out / "trials.csv").exists() and not args.resume:
@@ -370,6 +383,43 @@ def cmd_study(args: argparse.Namespace, outputs: Outputs) -> int:
         outputs.add(out / name)
     print(format_table(summary))
     print(f"wrote study.json, trials.csv, summary.json, accuracy.png, time.png in {out}")
+    return 0
+
+
+def cmd_evaluate(args: argparse.Namespace, outputs: Outputs) -> int:
+    import time
+
+    from mjassist.experiment.evaluation import EvaluationConfig, run_evaluation
+    from mjassist.outputs import check_out_dir
+
+    config = EvaluationConfig(
+        scenes=args.scenes,
+        split=args.split,
+        modes=tuple(args.modes),
+        operators=tuple(args.operators),
+        ablations=tuple(args.ablations),
+        ablation_mode=args.ablation_mode,
+        n_objects=args.objects,
+        timeout_s=args.timeout,
+        seed=args.seed,
+    )
+    out = args.out if args.out is not None else Path("out/evaluate")
+    if (out / "trials.csv").exists() and not args.resume:
+        from mjassist.errors import InvalidArgumentError
+
+        raise InvalidArgumentError(
+            f"{out / 'trials.csv'} exists: pass --resume to continue it, or another --out"
+        )
+    out = check_out_dir(out)
+    outputs.partial.append(f"{out / 'trials.csv'} (every finished scene; continue with --resume)")
+    t0 = time.perf_counter()
+    summary = run_evaluation(config, out, workers=args.workers, resume=args.resume)
+    outputs.partial.clear()
+    for name in ("evaluation.json", "trials.csv", "summary.json", "report.md"):
+        outputs.add(out / name)
+    took_s = time.perf_counter() - t0
+    print(f"{summary['n_trials']} trials on {config.scenes} {config.split} scenes in {took_s:.0f} s")
+    print(f"wrote evaluation.json, trials.csv, summary.json, report.md and plots in {out}")
     return 0
 
 
@@ -503,9 +553,69 @@ def build_parser() -> argparse.ArgumentParser:
         default=1,
         help=f"parallel worker processes, 1..{max_workers()} (default 1)",
     )
+    p.add_argument(
+        "--bank",
+        choices=BANKS,
+        default="generated",
+        help="the assistant plans every generated candidate (default) or only verified ones (an oracle)",
+    )
     p.add_argument("--resume", action="store_true", help="continue the trials.csv in --out")
     p.add_argument("--out", type=Path, default=None, metavar="DIR", help="default out/study")
     p.set_defaults(func=cmd_study)
+
+    p = sub.add_parser(
+        "evaluate",
+        help="the evaluation protocol: held-out scenes, every mode and operator model, strict metrics",
+    )
+    p.add_argument("--scenes", type=int_in(1, 100_000), default=200, help="scenes, 1..100000 (default 200)")
+    p.add_argument(
+        "--split",
+        choices=SPLITS,
+        default="test",
+        help="test: held-out scenes, what results are claimed on (default); dev: for tuning",
+    )
+    p.add_argument(
+        "--modes",
+        nargs="+",
+        choices=MODES,
+        default=list(DEFAULT_EVAL_MODES),
+        help=f"modes (default {' '.join(DEFAULT_EVAL_MODES)})",
+    )
+    p.add_argument(
+        "--operators",
+        nargs="+",
+        choices=EVAL_OPERATORS,
+        default=list(DEFAULT_EVAL_OPERATORS),
+        help=f"operator models (default {' '.join(DEFAULT_EVAL_OPERATORS)})",
+    )
+    p.add_argument(
+        "--ablations",
+        nargs="*",
+        choices=ABLATION_NAMES,
+        default=[],
+        help="also run the ablation mode with: pull0 (no LQR pull), nohome (no homing), verified "
+        "(an oracle bank of verified candidates)",
+    )
+    p.add_argument(
+        "--ablation-mode",
+        choices=[m for m in MODES if m != "manual"],
+        default="bayes",
+        help="the mode the ablations modify (default bayes)",
+    )
+    p.add_argument("--objects", type=int_in(1, MAX_OBJECTS), default=8, help="objects per scene (default 8)")
+    p.add_argument(
+        "--timeout", type=TIMEOUT, default=20.0, help="seconds before a trial gives up (default 20)"
+    )
+    p.add_argument("--seed", type=int_in(0, 2**31 - 1), default=0, help="seeds the operators (default 0)")
+    p.add_argument(
+        "--workers",
+        type=workers,
+        default=1,
+        help=f"parallel worker processes, 1..{max_workers()} (default 1)",
+    )
+    p.add_argument("--resume", action="store_true", help="continue the trials.csv in --out")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR", help="default out/evaluate")
+    p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser(
         "teleop",

@@ -19,6 +19,7 @@ class Mode(StrEnum):
     GREEDY = "greedy"
     BAYES = "bayes"
     BLEND = "blend"
+    HINDSIGHT = "hindsight"
 
     @classmethod
     def parse(cls, value: object) -> Mode:
@@ -31,8 +32,32 @@ class Mode(StrEnum):
             ) from None
 
 
+class Bank(StrEnum):
+    """Which candidates the assistant plans for: every generated one (collision-checked, as a
+    real system has them), or only those that held when executed in physics (an oracle)."""
+
+    GENERATED = "generated"
+    VERIFIED = "verified"
+
+
+def parse_bank(value: object) -> Bank:
+    """``value`` as a Bank; InvalidArgumentError naming the choices otherwise."""
+    try:
+        return Bank(value)  # type: ignore[arg-type]  # any value: a bad one is the error below
+    except ValueError:
+        raise InvalidArgumentError(
+            f"unknown bank {value!r:.80}; choose one of {[b.value for b in Bank]}"
+        ) from None
+
+
 MODES = tuple(m.value for m in Mode)
 OPERATORS = ("participant", "scripted", "noisy", "laggy", "switching")
 DEFAULT_MODES = ("manual", "paper", "bayes")  # bayes: the best assisted mode in the study
 GRASP_METHODS = ("kde", "antipodal")
+BANKS = tuple(b.value for b in Bank)
+SPLITS = ("test", "dev")  # experiment.seeds: held-out test scenes, development scenes
+EVAL_OPERATORS = ("participant", "planner", "emg", "noisy", "laggy")
+DEFAULT_EVAL_OPERATORS = ("participant", "planner", "emg")  # the structurally different models
+DEFAULT_EVAL_MODES = ("manual", "paper", "greedy", "bayes", "blend", "hindsight")
+ABLATION_NAMES = ("pull0", "nohome", "verified")
 MAX_OBJECTS = 12  # a 0.6 m wide floor takes about 12 props of up to 7 cm, counting stacks

@@ -24,6 +24,7 @@ from mjassist.assistance.plan import sense_and_plan
 from mjassist.assistance.trajectory import CONTROL_DT_S
 from mjassist.errors import InvalidArgumentError, InvalidTypeError, SceneError
 from mjassist.experiment.phases import TASK_PHASES
+from mjassist.experiment.seeds import DEV
 from mjassist.experiment.setup import SETUP_ATTEMPTS, TrialSetup
 from mjassist.geometry import se2
 from mjassist.geometry.space import SE2
@@ -107,7 +108,7 @@ class GraspTask(base.Task):
     def _prepare(self) -> TrialSetup:
         t0 = time.perf_counter()
         for _ in range(SETUP_ATTEMPTS):
-            seed = int(self.random.randint(0, 2**31 - 1))
+            seed = int(self.random.randint(0, DEV.end))  # development scenes: the test split is held out
             try:
                 scene = Scene.generate(seed, self.n_objects)
             except SceneError as err:
@@ -128,7 +129,9 @@ class GraspTask(base.Task):
                 continue
             if self.targeted:  # drawn from the task's random state; the intended: its best candidate
                 target = int(objects[self.random.randint(len(objects))])
-                setup = TrialSetup.from_plan(scene, features, plan, seed, target=target)
+                setup = TrialSetup.from_plan(
+                    scene, features, plan, seed, target=target, knows_what_holds=False
+                )
             else:
                 setup = TrialSetup.untargeted(scene, features, plan, seed)
             return replace(setup, setup_time_s=time.perf_counter() - t0)

@@ -13,6 +13,25 @@ import pytest
 import mjassist as mja
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _no_held_out_scenes():
+    """Tests never see a held-out scene: generating one fails the test (workers forked from this
+    process inherit the guard)."""
+    from mjassist.experiment.seeds import TEST
+    from mjassist.scene.scene import Scene
+
+    original = Scene.__dict__["generate"]
+
+    def guarded(cls, seed, *args, **kwargs):
+        if seed in TEST:
+            raise AssertionError(f"a test generated held-out scene {seed}: use development seeds")
+        return original.__func__(cls, seed, *args, **kwargs)
+
+    Scene.generate = classmethod(guarded)
+    yield
+    Scene.generate = original
+
+
 @functools.cache
 def generated(seed: int, n_objects: int = 8) -> mja.Scene:
     return mja.Scene.generate(seed, n_objects)

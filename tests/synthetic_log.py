@@ -17,7 +17,7 @@ def synthetic_log(seed: int = 0, n_objects: int = 5, mode: str = "greedy") -> Tr
     scene = mja.Scene.generate(seed, n_objects)
     features = mja.scan(scene)
     grasps = mja.generate_grasps(scene, features, mja.ContactModel.from_demo("pinch"), seed=seed)
-    plan = mja.plan_assistance(scene, grasps.candidates[:6])
+    plan = mja.plan_assistance(scene, grasps.candidates[:6], merge=False)  # the goldens' six
     bank = plan.bank
     assistant = plan.assistant(mode)
     data = scene.new_data()

@@ -21,6 +21,7 @@ from mjassist.assistance.arbitration import (
     BayesArbitration,
     BlendArbitration,
     GreedyArbitration,
+    HindsightArbitration,
     LqrFilterArbitration,
     ManualArbitration,
     PaperArbitration,
@@ -71,6 +72,7 @@ def test_the_registry_gives_every_mode_its_class_and_the_assistant_uses_it() -> 
         Mode.GREEDY: (GreedyArbitration, IntentMode.GREEDY),
         Mode.BAYES: (BayesArbitration, IntentMode.BAYES),
         Mode.BLEND: (BlendArbitration, IntentMode.GREEDY),
+        Mode.HINDSIGHT: (HindsightArbitration, IntentMode.HINDSIGHT),
     }
     assert set(ARBITRATIONS) == set(Mode)
     for mode, (cls, intent) in expected.items():

@@ -186,9 +186,9 @@ def test_manual_mode_passes_everything_through() -> None:
     assistant = Assistant(bank, "manual")
     assistant.reset(np.array([0.0, 0.3, 0.0]), 0.1)
     command, info = assistant.step(
-        np.array([0.0, 0.3, 0.0]), UserInput(np.array([0.1, -0.1]), rotate_rad_s=1.0)
+        np.array([0.0, 0.3, 0.0]), UserInput(np.array([0.06, -0.08]), rotate_rad_s=1.0)
     )
-    np.testing.assert_array_equal(command.velocity, [0.1, -0.1])
+    np.testing.assert_array_equal(command.velocity, [0.06, -0.08])  # at the top speed: as given
     assert command.theta_rad == pytest.approx(0.04) and command.aperture_m == 0.1 and info.weight == 0.0
     command, info = assistant.step(np.array([0.0, 0.3, 0.0]), UserInput(np.zeros(2), close=True))
     assert command.closing and command.aperture_m == pytest.approx(0.018) and "close" in info.events
@@ -245,7 +245,10 @@ def test_plan_assistance_bundles_the_bank_and_its_gains() -> None:
     scene = generated(2, 8)
     grasps = mja.generate_grasps(scene, mja.scan(scene), ContactModel.from_demo("pinch"), seed=2)
     plan = mja.plan_assistance(scene, grasps.candidates)
-    assert len(plan.bank) + len(plan.rejections) == len(grasps)
+    merged = mja.merge_near_duplicates(grasps.candidates)
+    assert len(plan.bank) + len(plan.rejections) == len(merged) < len(grasps)
+    unmerged = mja.plan_assistance(scene, grasps.candidates, merge=False)
+    assert len(unmerged.bank) + len(unmerged.rejections) == len(grasps)
     assert len(plan.gains) == plan.bank.states.shape[1]
     np.testing.assert_array_equal(
         plan.gains.k_pos, mja.solve_gains(mja.PAPER_SCHEDULE, 0.04, len(plan.gains)).k_pos
@@ -258,7 +261,8 @@ def test_pull_strength_scales_the_feedback() -> None:
     """pull = 0 leaves only the system's theta and fingers: the velocity is the user's."""
     _, bank = bank_on(0)
     pose = bank.states[0, bank.lengths[0] // 3] + np.array([0.01, 0.0, 0.0])
-    user = bank.velocities[0, bank.lengths[0] // 3]
+    # Half the trajectory's speed: the sum with the feedback stays below the top speed (no cap).
+    user = 0.5 * bank.velocities[0, bank.lengths[0] // 3]
     corrections = []
     for pull in (0.0, 0.5, 1.0):
         assistant = Assistant(bank, "greedy", pull=pull)

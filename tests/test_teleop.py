@@ -97,7 +97,7 @@ def drive(trial: TeleopTrial, operator: mja.Operator, until_s: float = 20.0) -> 
         return operator.act(Observation(t, trial.grip.tcp_pose(trial.data), trial.grip.aperture(trial.data)))
 
     records: list[dict] = []
-    while trial.phase != "done" and trial.time_s < until_s:
+    while not trial.finished and trial.time_s < until_s:
         trial.advance(trial.time_s + 0.25, keys, records.append)
     return records
 
@@ -116,9 +116,12 @@ def test_teleop_trial_steps_exactly_like_run_trial(mode: str) -> None:
     np.testing.assert_array_equal(log.qpos, ref.qpos)
     np.testing.assert_array_equal(log.selected, ref.selected)
     assert log.events == ref.events and trial.verdict == "success"
-    assert len(records) == len(log) + 1  # and the verdict's own record
-    assert records[-1]["events"] == ["grasp", "success"] and records[-1]["phase"] == "done"
-    assert [r["t"] for r in records[:-1]] == pytest.approx(list(log.time_s))
+    # Every step the log holds has its record, and so has the verdict (which holds no step); the
+    # steps after it observe the hold.
+    verdict = next(i for i, r in enumerate(records) if r["events"] == ["grasp", "success"])
+    assert len(records) == len(log) + 1 and records[verdict]["phase"] == records[-1]["phase"] == "done"
+    steps = records[:verdict] + records[verdict + 1 :]
+    assert [r["t"] for r in steps] == pytest.approx(list(log.time_s))
 
 
 def test_assistance_switches_mid_reach() -> None:

@@ -29,6 +29,7 @@ import re
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -97,6 +98,64 @@ def study_tests(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def _pct(x: float | None) -> str:
+    return "–" if x is None else f"{100 * x:.0f} %"
+
+
+def _num(x: float | None, fmt: str) -> str:
+    return "–" if x is None else format(x, fmt)
+
+
+def evaluation_table(e: dict) -> str:
+    """Per operator: every mode's strict numbers, then the best assisted mode and the paper's rule
+    against manual."""
+    summary = e["summary"]
+    lines = []
+    for op, group in summary["groups"].items():
+        if op == "all":
+            continue
+        lines += [
+            f"**{op}** ({group['n_scenes']} scenes)",
+            "",
+            "| mode | grasp success | object success | lenient success | time to success, s (median) "
+            "| success time, s (median) | position error, mm (median) | key presses (mean) |",
+            "|---|---:|---:|---:|---:|---:|---:|---:|",
+        ]
+        for mode, m in group["modes"].items():
+            lines.append(
+                f"| {mode} | {_pct(m['grasp_success_rate'])} | {_pct(m['object_success_rate'])} | "
+                f"{_pct(m['lenient_success_rate'])} | {_num(m['median_time_to_success_s'], '.2f')} | "
+                f"{_num(m['median_success_time_s'], '.2f')} | {_num(m['median_position_error_mm'], '.1f')} | "
+                f"{_num(m['mean_key_presses'], '.1f')} |"
+            )
+        lines.append("")
+        best = group.get("best_assisted")
+        for c in group["comparisons"]:
+            if c["reference"] != summary["baseline"] or c["mode"] not in (best, "paper"):
+                continue
+            g, t = c["grasp_success"], c["time_to_success_s"]
+            lines.append(
+                f"- {c['difference']}: grasp success {100 * g['rate_difference']:+.0f} points "
+                f"(McNemar p = {g['p']:.2g}, Holm {g['p_holm']:.2g}); time to success "
+                f"{_num(t['median_difference'], '+.2f')} s "
+                f"[{_num(t['ci_low'], '.2f')}, {_num(t['ci_high'], '.2f')}], "
+                f"{_num(t.get('ratio_of_medians'), '.2f')}× manual (Wilcoxon p = {_num(t['p'], '.2g')}, "
+                f"Holm {_num(t['p_holm'], '.2g')})"
+            )
+        lines.append("")
+    split = ", ".join(
+        f"{name}: {v['scenes']} scenes, seeds {v['seed_range'][0]}–{v['seed_range'][1]}"
+        for name, v in summary["splits"].items()
+    )
+    lines.append(
+        f"Held-out seeds ({split}); {summary['n_trials']} trials in {e['wall_s'] / 60:.0f} min "
+        "with 2 workers; "
+        f"{versions_line(e['versions'])}; {e['machine']}; regenerate with "
+        "`python tools/regen_results.py --evaluation`."
+    )
+    return "\n".join(lines)
+
+
 def blocks(results: dict) -> dict[str, str]:
     v, study = results["versions"], results["study"]
     n = study["config"]["participants"] * study["config"]["trials"]
@@ -113,6 +172,8 @@ def blocks(results: dict) -> dict[str, str]:
     }
     if "bench" in results:
         out["bench"] = bench_text(results["bench"], v, results["machine"])
+    if "evaluation" in results:
+        out["evaluation"] = evaluation_table(results["evaluation"])
     return out
 
 
@@ -177,6 +238,11 @@ def main() -> int:
     parser.add_argument(
         "--from-results", action="store_true", help="rewrite the blocks from docs/results.json, run nothing"
     )
+    parser.add_argument(
+        "--evaluation",
+        action="store_true",
+        help="also run the default evaluation (held-out scenes; about 20 min on 2 cores)",
+    )
     args = parser.parse_args()
     if args.from_results:
         return write_blocks(json.loads((ROOT / "docs" / "results.json").read_text()), check=args.check)
@@ -201,13 +267,23 @@ def main() -> int:
             }
             for b in results["bench"].values():
                 b.pop("per_scene", None)
+        if args.evaluation:
+            t0 = time.perf_counter()
+            mjassist("evaluate", "--workers", "2", cwd=cwd)
+            results["evaluation"] = {
+                "summary": json.loads((cwd / "out" / "evaluate" / "summary.json").read_text()),
+                "wall_s": time.perf_counter() - t0,
+                "versions": results["versions"],
+                "machine": results["machine"],
+            }
     if not args.check:
         previous = {}
         path = ROOT / "docs" / "results.json"
-        if path.exists() and args.skip_bench:
-            previous = json.loads(path.read_text()).get("bench", {})
-        if previous:
-            results.setdefault("bench", previous)
+        if path.exists():
+            previous = json.loads(path.read_text())
+        for key, kept in (("bench", args.skip_bench), ("evaluation", not args.evaluation)):
+            if kept and key in previous:
+                results.setdefault(key, previous[key])
         from mjassist.outputs import strict
 
         path.write_text(json.dumps(strict(results), indent=2, allow_nan=False) + "\n")

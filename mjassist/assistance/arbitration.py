@@ -11,6 +11,8 @@ in ``ARBITRATIONS``, not a new branch.
   the paper's selection rule as written or on the corrected one.
 - ``BayesArbitration``: every candidate's feedback, weighted by the belief over candidates.
 - ``BlendArbitration``: Dragan and Srinivasa's predict-then-blend toward the top candidate.
+- ``HindsightArbitration``: Javdani et al.'s hindsight optimisation, the belief-weighted action
+  toward the goals.
 
 The feedback is -K(tau) (x_hat - x_g): the predicted deviation (``IntentEstimate.offset``), since
 the phase waypoint is where the user's input leads within one step. Its weight is ``pull`` times
@@ -194,12 +196,41 @@ class BayesArbitration(Arbitration):
         return np.array([ux - pull.real, uz - pull.imag]), weight
 
 
+class HindsightArbitration(Arbitration):
+    """Javdani et al.'s hindsight optimisation as a peer baseline: the belief-weighted action
+    toward the goals, sum_g b_g u*_g with u*_g = u_g(phase) - K(tau) (x_hat - x_g) (each goal's
+    trajectory velocity plus its LQR feedback), blended with the user's velocity by
+    alpha = pull x confidence, confidence = (b_max - 1/m) / (1 - 1/m): the user drives while the
+    belief is uniform, the assistance acts as it concentrates (alpha is the weight)."""
+
+    intent = IntentMode.HINDSIGHT
+
+    def __init__(self, setup: ArbitrationSetup) -> None:
+        super().__init__(setup)
+        self._k_pos, self._k_last = setup.gains.k_pos, len(setup.gains) - 1
+        self._velocities, self._pull = setup.bank.velocities, setup.pull
+        self._rows = np.arange(len(setup.bank))
+
+    def arbitrate(
+        self, velocity: FloatArray, est: IntentEstimate | None, selected: int
+    ) -> tuple[FloatArray, float]:
+        assert est is not None  # intent is set: the assistant always passes one
+        m = len(est.belief)
+        gain = self._k_pos[np.minimum(est.steps_to_go, self._k_last)]  # (m,) 1/s
+        goal_velocity = self._velocities[self._rows, est.phase] - gain[:, None] * est.offset  # (m, 2)
+        robot = est.belief @ goal_velocity
+        confidence = (float(est.belief.max()) - 1.0 / m) / (1.0 - 1.0 / m) if m > 1 else 1.0
+        alpha = min(1.0, self._pull * max(0.0, confidence))
+        return (1.0 - alpha) * velocity + alpha * robot, alpha
+
+
 ARBITRATIONS: dict[Mode, type[Arbitration]] = {
     Mode.MANUAL: ManualArbitration,
     Mode.PAPER: PaperArbitration,
     Mode.GREEDY: GreedyArbitration,
     Mode.BAYES: BayesArbitration,
     Mode.BLEND: BlendArbitration,
+    Mode.HINDSIGHT: HindsightArbitration,
 }
 
 

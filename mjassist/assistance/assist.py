@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike
 from mjassist.arrays import FloatArray, IntArray
 from mjassist.assistance.arbitration import (
     ARBITRATIONS,
+    BASIN_CUTOFF,
     MAX_PULL,
     Arbitration,
     ArbitrationSetup,
@@ -38,14 +39,18 @@ from mjassist.assistance.intent import (
 )
 from mjassist.assistance.lqr import PAPER_SCHEDULE, CostSchedule, GainTable, solve_gains
 from mjassist.assistance.trajectory import TrajectoryBank
+from mjassist.checks import flag as _flag
 from mjassist.checks import real as _real
 from mjassist.errors import InvalidArgumentError, InvalidTypeError, NumericalError
 from mjassist.geometry import se2
 from mjassist.geometry.space import SE2
 
 MAX_SPEED_M_S = 0.5  # the vx, vz servos' range
+# Every mode's top speed of the hand: the keypad's. Time gained by assistance then comes from
+# understanding the user (straighter paths, no waiting), never from a faster hand.
+TOP_SPEED_M_S = 0.1
 HOME_GAIN_PER_S = 8.0  # homing onto the grasp once the keys are released: 5 mm -> 1.5 mm in 0.15 s
-INTENT_OPTIONS = ("cost", "beta", "cap", "idle_relax", "hysteresis")
+INTENT_OPTIONS = ("cost", "beta", "cap", "idle_relax", "hysteresis", "hindsight_beta_per_m")
 
 
 class Assistant:
@@ -70,6 +75,8 @@ class Assistant:
         settle_s: float = 0.3,
         close_tolerance_rad: float = np.deg2rad(5.0),
         blend_margin: float = 0.3,
+        top_speed_m_s: float = TOP_SPEED_M_S,
+        home: bool = True,
         arbitration: type[Arbitration] | None = None,
         **intent_options: Any,
     ) -> None:
@@ -99,6 +106,8 @@ class Assistant:
         close_precision_m = _real("close_precision_m", close_precision_m, lo=0.0, lo_open=True)
         settle_s = _real("settle_s", settle_s, lo=0.0, lo_open=True)
         close_tolerance_rad = _real("close_tolerance_rad", close_tolerance_rad, lo=0.0, lo_open=True)
+        self.top_speed = _real("top_speed_m_s", top_speed_m_s, lo=0.0, hi=MAX_SPEED_M_S, lo_open=True)
+        self.home = _flag("home", home)
         rule = ARBITRATIONS[self.mode] if arbitration is None else checked_arbitration(arbitration)
         self.bank, self.dt_s = bank, bank.dt_s
         self.gains = gains if gains is not None else solve_gains(schedule, bank.dt_s, bank.states.shape[1])
@@ -159,6 +168,12 @@ class Assistant:
                 sel = resting
         velocity, weight = self.arbitration.arbitrate(user_velocity, est, sel)
         velocity = self._assisted_hand(pose, est, sel, weight, idle, velocity, events)
+        if keys is not None:  # the user may close (0) and open (.) in every mode: a way out
+            if keys.close and not self._closing:
+                self._closing = True
+                events.append("close")
+            elif keys.open and self._closing:
+                self._closing = False
         if self._closing:
             velocity = user_velocity  # closed: the hand is the user's again (to lift)
         info = StepInfo._of(self.mode, sel, est.costs, est.belief, est.phase, weight, tuple(events))
@@ -187,12 +202,18 @@ class Assistant:
         if self._closing:
             self._settling = 0
             return velocity
-        if weight > 0.0:
+        if weight > 0.0 or (self.pull == 0.0 and self._in_basin(est, sel)):
+            # (with no pull, the ablation that automates theta and the fingers only, the system
+            # still sets them whenever the hand is in the selected candidate's basin)
             phase = int(est.phase[sel])
             self._turn_toward(float(self._theta_ref[sel, phase]))
             self._aperture = float(self._apertures[sel, phase])
         if not (idle and self._at_grasp(pose, sel, int(est.steps_to_go[sel]))):
             self._settling = 0
+            return velocity
+        if not self.home:  # the ablation without homing: close where the hand is
+            self._closing = True
+            events.append("close")
             return velocity
         # Keys released at the grasp: the feedback homes the hand onto the grasp pose for up to
         # ``settle_s``, and the fingers close once it is within ``close_precision_m``.
@@ -225,6 +246,9 @@ class Assistant:
         info = StepInfo(Mode.MANUAL, -1, empty, empty, np.zeros(m, np.int64), 0.0, tuple(events))
         return self._command(velocity), info
 
+    def _in_basin(self, est: IntentEstimate, sel: int) -> bool:
+        return sel >= 0 and float(est.distance_m[sel]) < BASIN_CUTOFF * self.basin_m
+
     def _resting_on(self, pose: FloatArray, steps_to_go: IntArray) -> int:
         """The candidate whose grasp the idle hand rests on (nearest within tolerance), or -1."""
         d = np.hypot(*(self._grasp_xz - SE2.translation(pose)).T)
@@ -248,13 +272,16 @@ class Assistant:
         self._theta = min(math.pi, max(-math.pi, self._theta + min(limit, max(-limit, step))))
 
     def _command(self, velocity: FloatArray) -> Command:
-        """The servos' targets from ``velocity`` (2,) m/s, clipped to +-MAX_SPEED_M_S, and the
-        hand's theta and aperture; NumericalError if the velocity or theta is not finite."""
+        """The servos' targets from ``velocity`` (2,) m/s, its speed capped at ``top_speed_m_s``
+        (direction kept), and the hand's theta and aperture; NumericalError if the velocity or
+        theta is not finite."""
         aperture = self.hand.min_aperture_m if self._closing else self._aperture
         vx, vz = velocity.tolist()
-        # np.minimum(np.maximum(v, -max), max) on two floats, NaN kept for the check below.
-        vx = MAX_SPEED_M_S if vx > MAX_SPEED_M_S else (-MAX_SPEED_M_S if vx < -MAX_SPEED_M_S else vx)
-        vz = MAX_SPEED_M_S if vz > MAX_SPEED_M_S else (-MAX_SPEED_M_S if vz < -MAX_SPEED_M_S else vz)
+        speed = math.hypot(vx, vz)
+        # A keypad diagonal is the top speed give or take an ulp: left as it is.
+        if speed > self.top_speed * (1.0 + 1e-12):
+            scale = self.top_speed / speed  # NaN stays NaN, an infinite speed becomes NaN: refused
+            vx, vz = vx * scale, vz * scale
         v = np.array([vx, vz], np.float64)
         if not (math.isfinite(vx) and math.isfinite(vz) and math.isfinite(self._theta)):
             raise NumericalError(

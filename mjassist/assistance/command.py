@@ -13,19 +13,10 @@ from numpy.typing import ArrayLike
 
 from mjassist.arrays import FloatArray, IntArray
 from mjassist.assistance.intent import checked_velocity
-from mjassist.checks import brief as _brief
+from mjassist.checks import flag as _flag
 from mjassist.checks import real as _real
-from mjassist.errors import InvalidTypeError
 from mjassist.hands.hand import Hand, shipped_hand
 from mjassist.names import Mode
-
-
-def _flag(name: str, value: object) -> bool:
-    if value is True or value is False:
-        return value
-    if not isinstance(value, np.bool_):
-        raise InvalidTypeError(f"{name} must be a bool; got {_brief(value)} of type {type(value).__name__}")
-    return bool(value)
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,10 @@ x_hat^T Q x_hat + u_hat^T R u_hat with x_hat = phi - x_g(phase), u_hat = u - u_g
 - ``bayes``: beyond the paper, a belief over candidates with a MaxEnt likelihood exp(-beta cost)
   of the same corrected costs (Javdani et al., shared autonomy via hindsight optimisation), capped
   below certainty, relaxing toward uniform while the user is idle, with hysteresis on selection.
+- ``hindsight``: Javdani et al.'s belief (hindsight optimisation): the MaxEnt posterior
+  p(g | path) proportional to exp(-beta_h (V_g(x_t) - V_g(x_0))), the soft-min of each goal's
+  cost to go V_g (m: the path left along its trajectory from the phase plus the distance to it),
+  capped below certainty; the costs are V_g(x_t) - V_g(x_0); hysteresis on selection.
 """
 
 from __future__ import annotations
@@ -82,12 +86,16 @@ def idle_input(vx: float, vz: float) -> bool:
 # velocity mismatch (m/s)^2 with R = 1: a candidate whose velocity differs from the user's by
 # 0.05 m/s (half the keypad's 0.1 m/s) costs 0.0025 and loses a factor e of belief each step.
 BELIEF_BETA = 400.0
+# The hindsight posterior per metre of progress: a goal the hand has come 1 cm less close to,
+# relative to where it started, than another is e^-1 as likely.
+HINDSIGHT_BETA_PER_M = 100.0
 
 
 class IntentMode(StrEnum):
     PAPER = "paper"
     GREEDY = "greedy"
     BAYES = "bayes"
+    HINDSIGHT = "hindsight"
 
 
 @dataclass(frozen=True)
@@ -170,6 +178,7 @@ class IntentEstimator:
         cap: float = 0.99,
         idle_relax: float = 0.02,
         hysteresis: float = 0.2,
+        hindsight_beta_per_m: float = HINDSIGHT_BETA_PER_M,
     ) -> None:
         try:
             self.mode = IntentMode(mode)
@@ -180,6 +189,7 @@ class IntentEstimator:
         if not isinstance(bank, TrajectoryBank):
             raise InvalidTypeError(f"bank must be a TrajectoryBank; got {type(bank).__name__}")
         check_options(cost=cost, beta=beta, cap=cap, idle_relax=idle_relax, hysteresis=hysteresis)
+        self.hindsight_beta = _real("hindsight_beta_per_m", hindsight_beta_per_m, 0.0, math.inf)
         self.bank = bank
         self.cost = (
             cost if cost is not None else (PAPER_COST if self.mode is IntentMode.PAPER else CORRECTED_COST)
@@ -206,6 +216,10 @@ class IntentEstimator:
         self._p = p.ravel()
         self._v = np.pad(uv, ((0, 0), (pad, pad)), mode="edge").ravel()
         self._m = m
+        # The path left along each trajectory from each waypoint, m (0 at and after its end).
+        step_m = np.hypot(*np.diff(self._xz, axis=1).transpose(2, 0, 1)) if t > 1 else np.zeros((m, 0))
+        self._to_go_m = np.concatenate([np.cumsum(step_m[:, ::-1], axis=1)[:, ::-1], np.zeros((m, 1))], 1)
+        self._start_cost_m = np.zeros(m)
         start = self._rows * (t + 2 * pad) + pad  # flat index of each trajectory's waypoint 0
         self._window = start[:, None] + self._offsets  # (m, 2W + 1) around phase 0
         self._corner = start[:, None] + np.array([-1, 0, 1])
@@ -231,6 +245,7 @@ class IntentEstimator:
             d2 = np.sum((self._xz - SE2.translation(pose)) ** 2, axis=-1)
             d2[~self.bank.valid] = np.inf
             self.phase = np.argmin(d2, axis=1)
+            self._start_cost_m = self._cost_to_go(self.phase, np.sqrt(d2[self._rows, self.phase]))
 
     def update(self, pose: ArrayLike, user_velocity: ArrayLike) -> IntentEstimate:
         """Advance one control step from gripper ``pose`` (3,) and the user's (2,) m/s (as
@@ -277,7 +292,10 @@ class IntentEstimator:
         if c.theta_weight:
             dtheta = SE2.angle_difference(SE2.angle(pose), self._theta[phase + self._base])
             costs += c.theta_weight * dtheta * dtheta
-        if self.mode is IntentMode.BAYES:
+        if self.mode is IntentMode.HINDSIGHT:
+            costs = self._cost_to_go(phase, np.sqrt(dist2)) - self._start_cost_m
+            self._hindsight_belief(costs)
+        elif self.mode is IntentMode.BAYES:
             self._update_belief(costs, idle_input(float(ux), float(uz)))
         else:
             self.selected = int(costs.argmin())
@@ -303,8 +321,29 @@ class IntentEstimator:
         if not 0 <= k < len(self.bank):
             raise InvalidArgumentError(f"candidate {k} is not in the bank of {len(self.bank)}")
         self.selected = int(k)
-        if self.mode is not IntentMode.BAYES:
+        if self.mode not in (IntentMode.BAYES, IntentMode.HINDSIGHT):
             self.belief = self._one_hot[k]
+
+    def _cost_to_go(self, phase: IntArray, distance_m: FloatArray) -> FloatArray:
+        """V_g (m,): the path left along each trajectory from ``phase`` plus ``distance_m`` to it."""
+        return self._to_go_m[self._rows, phase] + distance_m
+
+    def _hindsight_belief(self, progress_m: FloatArray) -> None:
+        """The hindsight posterior from V_g(x_t) - V_g(x_0) (m,), uniform prior; capped."""
+        m = len(progress_m)
+        logb = -self.hindsight_beta * progress_m
+        logb -= logb[logb.argmax()]
+        b = np.exp(logb, out=logb)
+        if m > 1:
+            b /= b.sum()
+            top = _cap(b, self.cap)
+        else:
+            b, top = np.ones(1), 0
+        b.setflags(write=False)
+        self.belief = b
+        s = self.selected
+        if s < 0 or (top != s and b[top] > b[s] + self.hysteresis):
+            self.selected = top
 
     def _update_belief(self, costs: FloatArray, idle: bool) -> None:
         m = len(costs)
@@ -338,13 +377,16 @@ def check_options(
     cap: float = 0.99,
     idle_relax: float = 0.02,
     hysteresis: float = 0.2,
+    hindsight_beta_per_m: float = HINDSIGHT_BETA_PER_M,
 ) -> None:
     """Check ``IntentEstimator``'s options (the assistant checks them in every mode): ``cost`` a
-    SelectionCost or None, ``beta`` finite >= 0, ``cap``, ``idle_relax``, ``hysteresis`` in [0, 1]."""
+    SelectionCost or None, ``beta`` and ``hindsight_beta_per_m`` finite >= 0, ``cap``,
+    ``idle_relax``, ``hysteresis`` in [0, 1]."""
     if cost is not None and not isinstance(cost, SelectionCost):
         raise InvalidTypeError(f"cost must be a SelectionCost or None; got {type(cost).__name__}")
     for name, v, lo, hi in (
         ("beta", beta, 0.0, math.inf),
+        ("hindsight_beta_per_m", hindsight_beta_per_m, 0.0, math.inf),
         ("cap", cap, 0.0, 1.0),
         ("idle_relax", idle_relax, 0.0, 1.0),
         ("hysteresis", hysteresis, 0.0, 1.0),

@@ -18,6 +18,7 @@ from mjassist.assistance.trajectory import (
     TrajectoryBank,
     plan_trajectories,
 )
+from mjassist.geometry.space import SE2
 from mjassist.grasping.contact_model import ContactModel
 from mjassist.grasping.generate import DEFAULT_SAMPLES, generate_grasps
 from mjassist.grasping.grasps import GraspCandidate
@@ -49,10 +50,39 @@ class AssistancePlan:
         return next((k for k, g in enumerate(self.bank.grasps) if g.object_id == object_id), -1)
 
 
+# Candidates on one object closer than this (m, rad) are one grasp to the user, who drives only
+# the position: the keypad's directions are 45 degrees apart, so approaches closer than that
+# cannot be told apart, and the system, not the user, sets the orientation.
+MERGE_DISTANCE_M = 0.01
+MERGE_ANGLE_RAD = np.pi / 4
+
+
+def merge_near_duplicates(
+    grasps: Sequence[GraspCandidate],
+    *,
+    distance_m: float = MERGE_DISTANCE_M,
+    angle_rad: float = MERGE_ANGLE_RAD,
+) -> list[GraspCandidate]:
+    """``grasps`` (best-ranked first) without those within ``distance_m`` and ``angle_rad`` of a
+    better-ranked candidate on the same object: near-duplicates would otherwise compete for the
+    user's intent (the belief fights the hysteresis, the hand re-tilts between them)."""
+    kept: list[GraspCandidate] = []
+    for g in grasps:
+        if not any(
+            k.object_id == g.object_id
+            and float(SE2.translation_distance(k.pose, g.pose)) <= distance_m
+            and float(SE2.rotation_distance(k.pose, g.pose)) <= angle_rad
+            for k in kept
+        ):
+            kept.append(g)
+    return kept
+
+
 def plan_assistance(
     scene: Scene,
     grasps: Sequence[GraspCandidate],
     *,
+    merge: bool = True,
     schedule: CostSchedule = PAPER_SCHEDULE,
     start_pose: np.ndarray | None = None,
     start_aperture_m: float | None = None,
@@ -60,10 +90,11 @@ def plan_assistance(
     dt_s: float = CONTROL_DT_S,
 ) -> AssistancePlan:
     """Trajectories from the gripper's pose (default: the scene's settled state) to every grasp
-    and the gains for ``schedule`` (the paper's by default), for the longest of them."""
+    (near-duplicates merged into the best-ranked, ``merge_near_duplicates``, unless ``merge`` is
+    False) and the gains for ``schedule`` (the paper's by default), for the longest of them."""
     bank, rejections = plan_trajectories(
         scene,
-        grasps,
+        merge_near_duplicates(grasps) if merge else grasps,
         start_pose=start_pose,
         start_aperture_m=start_aperture_m,
         speed_m_s=speed_m_s,

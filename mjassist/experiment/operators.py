@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike
 
 from mjassist.arrays import FloatArray
 from mjassist.checks import brief as _brief
+from mjassist.checks import flag as _flag
 from mjassist.checks import real as _real
 from mjassist.checks import real_array
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
@@ -52,12 +53,6 @@ KEYS = (*sorted(DIRECTIONS), STOP)  # the keys a KeyInput may hold
 MAX_ABS_POSITION_M = 1e3  # targets and observed poses lie within +-1 km in x and z
 
 
-def _flag(name: str, value: object) -> bool:
-    if not isinstance(value, bool | np.bool_):
-        raise InvalidTypeError(f"{name} must be a bool; got {_brief(value)} of type {type(value).__name__}")
-    return bool(value)
-
-
 def _array(name: str, value: object, shape: tuple[int, ...], want: str) -> FloatArray:
     """``value`` as a finite float64 array of ``shape`` with positions within MAX_ABS_POSITION_M."""
     arr = real_array(value, name, shape, want)
@@ -68,11 +63,11 @@ def _array(name: str, value: object, shape: tuple[int, ...], want: str) -> Float
     return arr
 
 
-def _pose(name: str, value: object) -> FloatArray:
+def checked_target(name: str, value: object) -> FloatArray:
     return _array(name, value, (3,), "3 finite numbers (x, z, theta)")
 
 
-def _rng(rng: object) -> np.random.Generator:
+def as_generator(rng: object) -> np.random.Generator:
     """A Generator as given, or one seeded from ``rng`` (an int >= 0, a sequence of them, a
     SeedSequence or a BitGenerator: what ``numpy.random.default_rng`` takes, but not None)."""
     if isinstance(rng, np.random.Generator):
@@ -88,7 +83,7 @@ def _rng(rng: object) -> np.random.Generator:
         raise InvalidArgumentError(f"{want}; got {_brief(rng)}") from err
 
 
-def _observation(obs: object) -> Observation:
+def checked_observation(obs: object) -> Observation:
     if not isinstance(obs, Observation):
         raise InvalidTypeError(f"act takes an Observation; got {type(obs).__name__}")
     return obs
@@ -138,7 +133,7 @@ class Observation:
 
     def __post_init__(self) -> None:
         _real("time_s", self.time_s, -math.inf, math.inf)
-        object.__setattr__(self, "tcp_pose", _pose("tcp_pose", self.tcp_pose))
+        object.__setattr__(self, "tcp_pose", checked_target("tcp_pose", self.tcp_pose))
         _real("aperture_m", self.aperture_m, -math.inf, math.inf)
 
 
@@ -192,10 +187,10 @@ class ScriptedOperator(Operator):
             raise InvalidTypeError(f"name must be a str; got {_brief(self.name)}")
 
     def reset(self, target: ArrayLike) -> None:
-        self._target, self._above = _pose("target", target), False
+        self._target, self._above = checked_target("target", target), False
 
     def act(self, obs: Observation) -> KeyInput:
-        obs = _observation(obs)
+        obs = checked_observation(obs)
         aim = aim_point(obs.tcp_pose, self._target, self._above)
         tcp = SE2.translation(obs.tcp_pose)
         delta = aim - tcp
@@ -276,13 +271,13 @@ class SimulatedParticipant(Operator):
         if not isinstance(params, ParticipantParams):
             raise InvalidTypeError(f"params must be ParticipantParams; got {type(params).__name__}")
         self.params = params
-        self.rng = _rng(rng)
+        self.rng = as_generator(rng)
         self.manual = _flag("manual", manual)
         self.name = "participant"
         self.reset(np.zeros(3))
 
     def reset(self, target: ArrayLike) -> None:
-        self._target = _pose("target", target)
+        self._target = checked_target("target", target)
         self._seen: deque[tuple[Observation, FloatArray]] = deque()  # what it saw, and then did
         self._held = KeyInput()
         self._next_decision = 0.0
@@ -290,7 +285,7 @@ class SimulatedParticipant(Operator):
         self._above = False
 
     def act(self, obs: Observation) -> KeyInput:
-        obs = _observation(obs)
+        obs = checked_observation(obs)
         p = self.params
         while len(self._seen) > 1 and self._seen[1][0].time_s <= obs.time_s - p.reaction_s:
             self._seen.popleft()
@@ -349,7 +344,7 @@ class NoisyPilot(Operator):
         _check_base(base)
         _check_p(p)
         self.base, self.p = base, p
-        self.rng = _rng(rng)
+        self.rng = as_generator(rng)
         self.name = f"noisy({base.name})"
 
     def reset(self, target: FloatArray) -> None:
@@ -370,7 +365,7 @@ class LaggyPilot(Operator):
         _check_base(base)
         _check_p(p)
         self.base, self.p = base, p
-        self.rng = _rng(rng)
+        self.rng = as_generator(rng)
         self.name = f"laggy({base.name})"
         self._last = KeyInput()
 
@@ -392,7 +387,7 @@ class GoalSwitchingOperator(Operator):
     def __init__(self, base: Operator, second: ArrayLike, switch_at_s: float) -> None:
         _check_base(base)
         switch_at_s = _real("switch_at_s", switch_at_s, 0.0, math.inf, unit="s")
-        self.base, self.second, self.switch_at_s = base, _pose("second", second), switch_at_s
+        self.base, self.second, self.switch_at_s = base, checked_target("second", second), switch_at_s
         self.name = f"switching({base.name})"
         self.switched = False
 

@@ -7,6 +7,7 @@ the study, the viewer's teleop and the task suite (``mjassist.tasks``) start fro
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass, field, replace
 
@@ -16,8 +17,12 @@ from mjassist.arrays import FloatArray
 from mjassist.assistance.plan import AssistancePlan, sense_and_plan
 from mjassist.errors import InvalidArgumentError, SceneError
 from mjassist.grasping.contact_model import ContactModel
+from mjassist.grasping.verify import verify_grasp
+from mjassist.names import Bank, parse_bank
 from mjassist.perception.features import SurfaceFeatures
 from mjassist.scene.scene import Scene
+
+log = logging.getLogger(__name__)
 
 SETUP_ATTEMPTS = 10
 # A scene without a plannable grasp is replaced by the one RESEED_STRIDE seeds on. The prime
@@ -90,15 +95,19 @@ class TrialSetup:
         *,
         contact: ContactModel | None = None,
         target: int | None = None,
-        verify: bool = True,
+        bank: Bank | str = Bank.GENERATED,
         scene: Scene | None = None,
     ) -> TrialSetup:
-        """Scene from ``seed`` (or the next seeds, if a scene offers no plannable grasp), grasps
-        from the pinch model (with ``verify``, only those that held in physics), trajectories;
-        the target drawn from the objects that have a planned grasp (or ``target``), the
-        intended grasp its best-ranked candidate. With ``scene`` (e.g. ``Scene.from_mjcf``),
-        that scene is used instead, ``seed`` seeding the grasp sampler and the target draw."""
+        """Scene from ``seed`` (or the next seeds, if a scene offers no target), grasps from the
+        pinch model and trajectories to them: all of them (``bank="generated"``, what a real
+        system has) or only those that held in physics (``"verified"``, an oracle: an ablation).
+        The target is drawn from the objects with a planned grasp that holds (or ``target``),
+        the intended grasp its best-ranked candidate that holds (``from_plan``). With ``scene``
+        (e.g. ``Scene.from_mjcf``), that scene is used instead, ``seed`` seeding the grasp sampler
+        and the target draw."""
         t0 = time.perf_counter()
+        bank = parse_bank(bank)
+        verify = bank is Bank.VERIFIED
         contact = contact if contact is not None else ContactModel.from_demo("pinch")
         if scene is not None:
             features, plan = sense_and_plan(scene, contact, seed=seed, verify=verify)
@@ -117,9 +126,13 @@ class TrialSetup:
                     f"object {target} has no planned grasp; choose one of {plan.objects}"
                 )
             if plan.objects:
-                setup = cls.from_plan(generated, features, plan, scene_seed, target=target)
+                try:
+                    setup = cls.from_plan(generated, features, plan, scene_seed, target=target)
+                except SceneError as err:  # no planned grasp holds: the next scene
+                    log.debug("scene seed %d: %s", scene_seed, err)
+                    continue
                 return replace(setup, setup_time_s=time.perf_counter() - t0)
-        raise SceneError(f"no scene from seed {seed} had a plannable grasp in {SETUP_ATTEMPTS} tries")
+        raise SceneError(f"no scene from seed {seed} had a grasp that holds in {SETUP_ATTEMPTS} tries")
 
     @classmethod
     def from_plan(
@@ -130,10 +143,15 @@ class TrialSetup:
         seed: int,
         *,
         target: int | None = None,
+        knows_what_holds: bool = True,
     ) -> TrialSetup:
         """The setup on a planned scene: ``target`` (an object with a planned grasp) or one drawn
-        from them with ``seed``; the intended grasp its best-ranked candidate."""
-        objects = plan.objects
+        from them with ``seed``; the intended grasp its best-ranked candidate. The operator
+        ``knows_what_holds`` (a person does): the intended grasp is then the best-ranked one that
+        holds in physics (``verify_grasp``, run for candidates the plan did not verify), and a
+        drawn target without one is replaced by another draw; SceneError if none holds. The
+        assistant never sees what was verified here."""
+        objects = list(plan.objects)
         if target is not None:
             if target not in objects:
                 raise InvalidArgumentError(f"object {target} has no planned grasp; choose one of {objects}")
@@ -141,8 +159,13 @@ class TrialSetup:
         if not objects:
             raise SceneError(f"{scene.source}: no object has a grasp that could be planned")
         rng = np.random.default_rng(seed)
-        chosen = int(objects[int(rng.integers(len(objects)))])
-        return cls(scene, features, plan, chosen, plan.best_candidate_of(chosen), seed)
+        while objects:
+            chosen = int(objects.pop(int(rng.integers(len(objects)))))
+            intended = _intended(scene, plan, chosen) if knows_what_holds else plan.best_candidate_of(chosen)
+            if intended >= 0:
+                return cls(scene, features, plan, chosen, intended, seed)
+        what = f"object {target}" if target is not None else "any object"
+        raise SceneError(f"{scene.source}: no planned grasp on {what} holds in physics")
 
     @classmethod
     def untargeted(
@@ -152,3 +175,15 @@ class TrialSetup:
         if not plan.objects:
             raise SceneError(f"{scene.source}: no object has a grasp that could be planned")
         return cls(scene, features, plan, -1, -1, seed)
+
+
+def _intended(scene: Scene, plan: AssistancePlan, object_id: int) -> int:
+    """The bank index of the best-ranked candidate on ``object_id`` that holds in physics (its
+    own verification if it has one, else ``verify_grasp``), -1 if none does."""
+    for k, grasp in enumerate(plan.bank.grasps):
+        if grasp.object_id != object_id:
+            continue
+        verification = grasp.verification if grasp.verification is not None else verify_grasp(scene, grasp)
+        if verification.ok:
+            return k
+    return -1

@@ -34,9 +34,10 @@ from mjassist.experiment.operators import (
     ScriptedOperator,
     SimulatedParticipant,
 )
+from mjassist.experiment.seeds import DEV_EVALUATION_START
 from mjassist.experiment.setup import TrialSetup
 from mjassist.experiment.trial import run_trial
-from mjassist.names import DEFAULT_MODES, MAX_OBJECTS, MODES, OPERATORS, Mode
+from mjassist.names import DEFAULT_MODES, MAX_OBJECTS, MODES, OPERATORS, Bank, Mode, parse_bank
 from mjassist.provenance import differences, versions
 
 log = logging.getLogger(__name__)
@@ -48,6 +49,8 @@ CONFIG_FORMAT = "mjassist-study"
 MAX_PARTICIPANTS = 1000
 MAX_TRIALS = 1000  # scene seeds are 1000 * participant + trial: more would repeat scenes
 MAX_TIMEOUT_S = 3600.0
+# Scene seeds are 10^6 seed + 1000 participant + trial: below the development evaluation's range.
+MAX_SEED = DEV_EVALUATION_START // 1_000_000 - 1
 # Versions that move a seeded study's rows; the platform string (kernel build) does not.
 RESULT_VERSIONS = ("mjassist", "mujoco", "dm-control", "numpy", "scipy", "python")
 KEY_COLUMNS = ["participant", "trial", "mode"]
@@ -81,7 +84,9 @@ def _int_field(name: str, value: object, lo: int, hi: int) -> int:
 class StudyConfig:
     """What a study is: ``participants`` x ``trials`` in each of ``modes``, by ``operator``, on
     ``n_objects``-object clutter from ``seed`` (or every trial on the MJCF ``scene_file``), each
-    trial given up after ``timeout_s`` seconds."""
+    trial given up after ``timeout_s`` seconds. ``bank``: the assistant plans for every generated
+    candidate (``"generated"``, as a real system) or only those verified in physics (``"verified"``,
+    an oracle). Scene seeds are development seeds (``experiment.seeds``): ``seed`` <= MAX_SEED."""
 
     participants: int = 4
     trials: int = 10
@@ -92,12 +97,14 @@ class StudyConfig:
     timeout_s: float = 20.0
     scene_file: str | None = None
     scene_sha256: str | None = None
+    bank: str = Bank.GENERATED.value
 
     def __post_init__(self) -> None:
         _int_field("participants", self.participants, 1, MAX_PARTICIPANTS)
         _int_field("trials", self.trials, 1, MAX_TRIALS)
         _int_field("n_objects", self.n_objects, 1, MAX_OBJECTS)
-        _int_field("seed", self.seed, 0, 2**31 - 1)
+        _int_field("seed", self.seed, 0, MAX_SEED)
+        object.__setattr__(self, "bank", parse_bank(self.bank).value)
         if isinstance(self.modes, str) or not isinstance(self.modes, tuple | list):
             raise InvalidTypeError(f"modes must be a tuple of mode names; got {self.modes!r}")
         object.__setattr__(self, "modes", tuple(self.modes))
@@ -154,20 +161,20 @@ def make_operator(
 
 
 @functools.lru_cache(maxsize=2)
-def _planned_scene(path: str, sha256: str, seed: int) -> TrialSetup:
+def _planned_scene(path: str, sha256: str, seed: int, bank: str) -> TrialSetup:
     """A user scene, sensed and planned once per process (the file's hash keys the cache)."""
     from mjassist.scene.scene import Scene
 
     del sha256  # part of the cache key only: an edited file is planned again
-    return TrialSetup.prepare(seed, scene=Scene.from_mjcf(path))
+    return TrialSetup.prepare(seed, scene=Scene.from_mjcf(path), bank=bank)
 
 
 def setup_for(config: StudyConfig, participant: int, trial: int) -> TrialSetup:
     """The setup every mode of one (participant, trial) shares."""
     seed = config.scene_seed(participant, trial)
     if config.scene_file is None:
-        return TrialSetup.prepare(seed, config.n_objects)
-    base = _planned_scene(config.scene_file, str(config.scene_sha256), config.seed)
+        return TrialSetup.prepare(seed, config.n_objects, bank=config.bank)
+    base = _planned_scene(config.scene_file, str(config.scene_sha256), config.seed, config.bank)
     return TrialSetup.from_plan(base.scene, base.features, base.plan, seed)
 
 

@@ -30,6 +30,9 @@ from mjassist.scene.physics import check_health
 log = logging.getLogger(__name__)
 
 DEFAULT_TIMEOUT_S = 20.0
+# After the verdict the trial goes on recording, the hand held where the lift ended, so that the
+# log shows whether the object stays aloft for the strict metrics' 1 s hold (``strict``).
+OBSERVE_S = 1.0
 
 
 class TrialStepper:
@@ -56,6 +59,7 @@ class TrialStepper:
         self.selected, self.weight, self.user = -1, 0.0, np.zeros(2)
         self.ctrl = data.ctrl[self.grip.actuator_ids].copy()
         self._z0: float | None = None  # the target's height when the lift began, m
+        self._observe_until = math.inf  # the last tick recorded after the verdict, s
 
     @property
     def assistant(self) -> Assistant:
@@ -70,11 +74,16 @@ class TrialStepper:
         """SUCCESS or FAILED once judged, None before."""
         return self.phases.verdict
 
+    @property
+    def finished(self) -> bool:
+        """Whether the trial is over: judged, and ``OBSERVE_S`` recorded after the verdict."""
+        return self.phases.phase is Phase.DONE and self.ticks * self.dt > self._observe_until
+
     def tick(self, keys: KeyInput, velocity: ArrayLike | None = None) -> bool:
         """One control step with ``keys`` held (``velocity`` overrides the keys' velocity, for a
         continuous operator). Returns False once the verdict is in (nothing recorded then)."""
         phases = self.phases
-        if phases.phase is Phase.DONE:
+        if self.finished:
             return False
         t, rec, data = self.ticks * self.dt, self.rec, self.data
         tcp, aperture = self.grip.tcp_pose(data), self.grip.aperture(data)
@@ -91,6 +100,11 @@ class TrialStepper:
             rec.step_info(info.selected, info.weight, info.costs, info.belief)
             if command.closing:
                 phases.close(tcp, t)
+        elif phases.phase is Phase.DONE:  # observing after the verdict: the hand held still
+            ctrl = self.ctrl.copy()
+            ctrl[:2] = 0.0
+            self.weight = 0.0
+            rec.step_info(rec.selected[-1], 0.0, rec.costs[-1], rec.belief[-1])
         else:
             ctrl = self.ctrl.copy()
             entered = phases.advance(tcp, t)
@@ -100,11 +114,11 @@ class TrialStepper:
                     rec.event(t, "contact", "both fingertips on the target")
             if phases.phase is Phase.DONE:
                 self.judge()
-                return False
+                return not self.finished
             ctrl[:2] = phases.velocity(tcp)
             self.weight = 0.0
             rec.step_info(rec.selected[-1], 0.0, rec.costs[-1], rec.belief[-1])
-        rec.step(t, data.qpos, tcp, aperture, key, user, ctrl)
+        rec.step(t, data.qpos, tcp, aperture, key, user, ctrl, self.setup.scene.object_poses(data))
         self.ctrl, self.user = ctrl, user
         self.ticks += 1
         return True
@@ -130,9 +144,10 @@ class TrialStepper:
             self.rec.event(t_end, "grasp", f"failed: target rose {rise * 1e3:.1f} mm, held {held}")
         self.user = np.zeros(2)
         self.ctrl[:2] = self.phases.velocity(self.grip.tcp_pose(self.data))
+        self._observe_until = t_end + OBSERVE_S
 
-    def trial_log(self, mode: Mode, operator: str) -> TrialLog:
-        return self.rec.log(self.setup, mode, operator, self.dt, len(self.setup.plan.bank))
+    def trial_log(self, mode: Mode, operator: str, timeout_s: float = math.nan) -> TrialLog:
+        return self.rec.log(self.setup, mode, operator, self.dt, len(self.setup.plan.bank), timeout_s)
 
 
 def run_trial(
@@ -154,7 +169,7 @@ def run_trial(
     operator.reset(setup.intended_pose)
     trial = TrialStepper(setup, data, assistant)
     steps = math.ceil(timeout_s / trial.dt)
-    for i in range(steps + math.ceil(TRIAL_PHASES.after_close_s / trial.dt)):
+    for i in range(steps + math.ceil((TRIAL_PHASES.after_close_s + OBSERVE_S) / trial.dt) + 1):
         keys = KeyInput()
         if trial.phase is Phase.REACH:
             if i >= steps:
@@ -167,7 +182,7 @@ def run_trial(
         check_health(trial.model, data)
     if trial.phase in (Phase.GRIP, Phase.LIFT, Phase.HOLD):  # the steps ran out before the hold ended
         trial.judge()
-    return trial.trial_log(mode, operator.name)
+    return trial.trial_log(mode, operator.name, timeout_s)
 
 
 def both_tips_on(data: mujoco.MjData, tips: list[int], geoms: set[int]) -> bool:
@@ -194,6 +209,7 @@ class Recorder:
         self.weight: list[float] = []
         self.costs: list[np.ndarray] = []
         self.belief: list[np.ndarray] = []
+        self.object_pose: list[np.ndarray] = []
         self.events: list[Event] = []
 
     def event(self, t: float, kind: str, detail: str = "") -> None:
@@ -214,9 +230,10 @@ class Recorder:
         key: int,
         user: ArrayLike,
         ctrl: ArrayLike,
+        object_pose: FloatArray,
     ) -> None:
-        """One control step at ``t`` (s): the state, the keys and velocity the operator gave and
-        the command applied."""
+        """One control step at ``t`` (s): the state, the keys and velocity the operator gave, the
+        command applied and the objects' poses (k, 3)."""
         self.time.append(float(t))
         self.qpos.append(qpos.copy())
         self.tcp.append(np.asarray(tcp, float).copy())
@@ -224,8 +241,11 @@ class Recorder:
         self.key.append(int(key))
         self.user.append(np.asarray(user, float).copy())
         self.command.append(np.asarray(ctrl, float).copy())
+        self.object_pose.append(np.array(object_pose, float))
 
-    def log(self, setup: TrialSetup, mode: Mode, operator: str, dt: float, m: int) -> TrialLog:
+    def log(
+        self, setup: TrialSetup, mode: Mode, operator: str, dt: float, m: int, timeout_s: float = math.nan
+    ) -> TrialLog:
         def arr(x: list[FloatArray], shape: tuple[int, ...]) -> FloatArray:
             return np.array(x, float).reshape(len(x), *shape)
 
@@ -251,4 +271,6 @@ class Recorder:
             costs=arr(self.costs, (m,)),
             belief=arr(self.belief, (m,)),
             events=tuple(self.events),
+            object_pose=arr(self.object_pose, (len(setup.scene.objects), 3)),
+            timeout_s=float(timeout_s),
         )

@@ -6,7 +6,10 @@ the physics again except to replay ``qpos`` for rendering.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
 
 from mjassist.arrays import FloatArray, IntArray
 from mjassist.assistance.plan import AssistancePlan
@@ -46,7 +49,9 @@ class TrialLog:
     replay); ``tcp_pose`` (n, 3); ``aperture_m`` (n,); ``key`` (n,) the keypad digit held (5 =
     none); ``user_velocity`` (n, 2) m/s; ``command`` (n, 4) actuator targets (vx, vz, theta,
     aperture); ``selected`` (n,) candidate, -1 for none; ``weight`` (n,) assistance weight;
-    ``costs`` and ``belief`` (n, m). ``events`` in time order.
+    ``costs`` and ``belief`` (n, m); ``object_pose`` (n, k, 3) every object's pose (x, z, theta),
+    by object id (empty (n, 0, 3) in logs made before it was recorded). ``events`` in time order.
+    ``timeout_s`` the reach's time limit (NaN if unknown, as in the viewer's teleop).
     """
 
     scene: Scene
@@ -70,6 +75,8 @@ class TrialLog:
     costs: FloatArray
     belief: FloatArray
     events: tuple[Event, ...]
+    object_pose: FloatArray = field(default_factory=lambda: np.zeros((0, 0, 3)))
+    timeout_s: float = math.nan
 
     def __len__(self) -> int:
         return len(self.time_s)

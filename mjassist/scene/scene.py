@@ -17,13 +17,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mjassist.errors import InvalidArgumentError, InvalidTypeError, SceneError, SceneFileError
+from mjassist.geometry import plane
 from mjassist.hands.gripper import GripperIndex
 from mjassist.hands.hand import Hand
 from mjassist.resources import PLANAR_SCENE, model_file
 from mjassist.scene.checks import check_finite_model, check_overlaps, not_settled_message
 from mjassist.scene.clutter import Placer, place_props
 from mjassist.scene.objects import ObjectInfo, PropSpec, add_prop, sample_prop
-from mjassist.scene.outline import body_pose, object_infos
+from mjassist.scene.outline import object_infos
 from mjassist.scene.physics import NotSettledError, check_rest_from_restart, settle
 from mjassist.scene.user_scene import check_in_plane, load_user_objects, one_line
 
@@ -245,7 +246,8 @@ class Scene:
 
     def object_poses(self, data: mujoco.MjData) -> NDArray[np.float64]:
         """(n, 3) current world poses (x, z, theta) of the objects' bodies."""
-        return np.array([body_pose(data, o.body_id) for o in self.objects]).reshape(-1, 3)
+        ids = [o.body_id for o in self.objects]  # one gather: trials record this every step
+        return plane.planar_pose(data.xpos[ids], data.xmat[ids]).reshape(-1, 3)
 
     def summary(self) -> str:
         kinds: dict[str, int] = {}

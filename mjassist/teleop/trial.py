@@ -207,7 +207,7 @@ class TeleopTrial(TrialStepper):
 
     def _tick(self, keys: KeyInput) -> dict | None:
         """One control step and its state-log record; None once the verdict is in."""
-        if self.phase == "done":
+        if self.finished:
             return None
         t = self.ticks * self.dt
         tcp, aperture = self.grip.tcp_pose(self.data), self.grip.aperture(self.data)
