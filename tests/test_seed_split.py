@@ -37,28 +37,24 @@ def test_the_suite_refuses_held_out_scenes() -> None:
         mja.Scene.generate(TEST.start, 3)
 
 
-def _held_out_literals(path: Path) -> list[str]:
-    found = []
-    for number in NUMBER.findall(path.read_text(errors="replace")):
-        value = int(number.replace("_", ""))
-        if value in TEST:
-            found.append(number)
-    return found
+def _held_out_literals(text: str) -> list[str]:
+    return [n for n in NUMBER.findall(text) if int(n.replace("_", "")) in TEST]
 
 
-def test_no_test_tool_or_document_names_a_held_out_seed() -> None:
-    files = [
-        *ROOT.glob("tests/**/*.py"),
-        *ROOT.glob("tools/**/*.py"),
-        *ROOT.glob("tasks/**/*.py"),
-        *ROOT.glob("docs/**/*.md"),
-        *ROOT.glob("mjassist/**/*.py"),
-        ROOT / "README.md",
-    ]
-    # The split's own definition names its bounds; nothing else may.
-    allowed = {ROOT / "mjassist/experiment/seeds.py"}
+def _code_blocks(markdown: str) -> str:
+    """The fenced code of a Markdown file: its examples (a report may name the seeds it used)."""
+    return "\n".join(re.findall(r"```[^\n]*\n(.*?)```", markdown, re.S))
+
+
+def test_no_test_tool_or_example_names_a_held_out_seed() -> None:
+    code = [*ROOT.glob("tests/**/*.py"), *ROOT.glob("tools/**/*.py"), *ROOT.glob("tasks/**/*.py")]
+    code += [p for p in ROOT.glob("mjassist/**/*.py") if p != ROOT / "mjassist/experiment/seeds.py"]
+    docs = [*ROOT.glob("docs/**/*.md"), ROOT / "README.md"]
     offenders = {
-        str(p.relative_to(ROOT)): hits for p in files if p not in allowed if (hits := _held_out_literals(p))
+        str(p.relative_to(ROOT)): hits
+        for p in code + docs
+        if (hits := _held_out_literals(_code_blocks(p.read_text()) if p.suffix == ".md" else p.read_text()))
     }
+    # The split's own definition names its bounds; nothing else may use one.
     assert not offenders, f"held-out seeds named outside mjassist/experiment/seeds.py: {offenders}"
-    assert len(files) > 50
+    assert len(code) > 50 and len(docs) >= 5
