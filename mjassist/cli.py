@@ -352,10 +352,26 @@ def cmd_trial(args: argparse.Namespace, outputs: Outputs) -> int:
     return 0
 
 
+def _rows_out(args: argparse.Namespace, default: str, unit: str, outputs: Outputs) -> Path:
+    """The ``--out`` folder of a run that appends rows to trials.csv: refused if the file exists
+    without ``--resume`` (before anything is created), checked, and named as partial output."""
+    from mjassist.outputs import check_out_dir
+
+    out = args.out if args.out is not None else Path(default)
+    if (out / "trials.csv").exists() and not args.resume:
+        from mjassist.errors import InvalidArgumentError
+
+        raise InvalidArgumentError(
+            f"{out / 'trials.csv'} exists: pass --resume to continue it, or another --out"
+        )
+    out = check_out_dir(out)
+    outputs.partial.append(f"{out / 'trials.csv'} (every finished {unit}; continue with --resume)")
+    return out
+
+
 def cmd_study(args: argparse.Namespace, outputs: Outputs) -> int:
     from mjassist.experiment.report import format_table
     from mjassist.experiment.study import StudyConfig, run_study
-    from mjassist.outputs import check_out_dir
 
     config = StudyConfig(
         participants=args.participants,
@@ -368,15 +384,7 @@ def cmd_study(args: argparse.Namespace, outputs: Outputs) -> int:
         scene_file=str(args.scene) if args.scene is not None else None,
         bank=args.bank,
     )
-    out = args.out if args.out is not None else Path("out/study")
-    if (out / "trials.csv").exists() and not args.resume:
-        from mjassist.errors import InvalidArgumentError
-
-        raise InvalidArgumentError(
-            f"{out / 'trials.csv'} exists: pass --resume to continue it, or another --out"
-        )
-    out = check_out_dir(out)
-    outputs.partial.append(f"{out / 'trials.csv'} (every finished trial; continue with --resume)")
+    out = _rows_out(args, "out/study", "trial", outputs)
     summary = run_study(config, out, workers=args.workers, resume=args.resume)
     outputs.partial.clear()
     for name in ("study.json", "trials.csv", "summary.json", "accuracy.png", "time.png"):
@@ -390,7 +398,6 @@ def cmd_evaluate(args: argparse.Namespace, outputs: Outputs) -> int:
     import time
 
     from mjassist.experiment.evaluation import EvaluationConfig, run_evaluation
-    from mjassist.outputs import check_out_dir
 
     config = EvaluationConfig(
         scenes=args.scenes,
@@ -403,15 +410,7 @@ def cmd_evaluate(args: argparse.Namespace, outputs: Outputs) -> int:
         timeout_s=args.timeout,
         seed=args.seed,
     )
-    out = args.out if args.out is not None else Path("out/evaluate")
-    if (out / "trials.csv").exists() and not args.resume:
-        from mjassist.errors import InvalidArgumentError
-
-        raise InvalidArgumentError(
-            f"{out / 'trials.csv'} exists: pass --resume to continue it, or another --out"
-        )
-    out = check_out_dir(out)
-    outputs.partial.append(f"{out / 'trials.csv'} (every finished scene; continue with --resume)")
+    out = _rows_out(args, "out/evaluate", "scene", outputs)
     t0 = time.perf_counter()
     summary = run_evaluation(config, out, workers=args.workers, resume=args.resume)
     outputs.partial.clear()

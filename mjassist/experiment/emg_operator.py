@@ -46,7 +46,6 @@ from numpy.typing import ArrayLike
 
 from mjassist.arrays import FloatArray
 from mjassist.checks import flag as _flag
-from mjassist.checks import real as _real
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
 from mjassist.experiment.operators import (
     KEYPAD_SPEED_M_S,
@@ -55,8 +54,10 @@ from mjassist.experiment.operators import (
     Observation,
     Operator,
     as_generator,
+    check_ranges,
     checked_observation,
     checked_target,
+    require_generator,
 )
 from mjassist.geometry.se2 import wrap_angle_scalar
 from mjassist.geometry.space import SE2
@@ -126,14 +127,11 @@ class EmgParams:
     turn_tol_rad: float
 
     def __post_init__(self) -> None:
-        for name, lo, hi, lo_open, unit in EMG_RANGES:
-            value = _real(name, getattr(self, name), lo, hi, lo_open=lo_open, unit=unit)
-            object.__setattr__(self, name, value)
+        check_ranges(self, EMG_RANGES)
 
     @classmethod
     def draw(cls, rng: np.random.Generator) -> EmgParams:
-        if not isinstance(rng, np.random.Generator):
-            raise InvalidTypeError(f"rng must be a numpy Generator; got {type(rng).__name__}")
+        rng = require_generator(rng)
         u = rng.uniform
         return cls(
             delay_s=float(u(0.15, 0.3)),

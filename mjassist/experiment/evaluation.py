@@ -16,18 +16,17 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import json
 import logging
 import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from mjassist.errors import InvalidArgumentError, InvalidTypeError, StudyFileError
+from mjassist.experiment import results_file
 from mjassist.experiment.operators import (
     LaggyPilot,
     NoisyPilot,
@@ -35,10 +34,10 @@ from mjassist.experiment.operators import (
     ParticipantParams,
     SimulatedParticipant,
 )
+from mjassist.experiment.results_file import max_workers
 from mjassist.experiment.seeds import evaluation_seeds, parse_split
 from mjassist.experiment.setup import TrialSetup
 from mjassist.experiment.strict import StrictMetrics, strict_metrics
-from mjassist.experiment.study import RESULT_VERSIONS, max_workers, repair
 from mjassist.experiment.trial import run_trial
 from mjassist.names import (
     ABLATION_NAMES,
@@ -50,7 +49,6 @@ from mjassist.names import (
     Bank,
     Mode,
 )
-from mjassist.provenance import differences, versions
 
 log = logging.getLogger(__name__)
 
@@ -267,16 +265,16 @@ def run_evaluation(
             f"{path} exists: pass resume=True (--resume) to continue it, or another --out"
         )
     if path.exists():
-        _check_resume(config, out)
+        results_file.check_resume(out / CONFIG_FILE, CONFIG_FORMAT, config.as_dict(), "evaluation")
         read_rows(path, config)
-        cut = repair(path)
+        cut = results_file.repair(path)
         if cut:
             log.warning("%s: cut a partial last row (%d bytes) left by an interrupted run", path, cut)
     else:
         out.mkdir(parents=True, exist_ok=True)
         from mjassist.outputs import write_json
 
-        write_json(out / CONFIG_FILE, _record(config))
+        write_json(out / CONFIG_FILE, results_file.config_record(CONFIG_FORMAT, config.as_dict()))
     done = {(int(r["scene"]), r["operator"], r["mode"]) for r in read_rows(path, config)}
     jobs = []
     for k in range(config.scenes):
@@ -289,13 +287,13 @@ def run_evaluation(
         writer = csv.DictWriter(f, fieldnames=COLUMNS)
         if new_file:
             writer.writeheader()
-            _sync(f)
-        for rows in _run(jobs, workers):
+            results_file.sync(f)
+        for rows in results_file.pool_map(_scene_job, jobs, workers):
             writer.writerows(rows)
-            _sync(f)
+            results_file.sync(f)
             finished += len(rows)
             if progress:
-                _progress(finished, total)
+                results_file.progress(finished, total)
     if progress:
         sys.stderr.write("\n")
     return write_outputs(read_rows(path, config), out)
@@ -313,61 +311,6 @@ def write_outputs(rows: list[dict[str, str]], out: Path) -> dict[str, Any]:
     write_report(summary, out)
     plot(rows, summary, out)
     return summary
-
-
-def _record(config: EvaluationConfig) -> dict[str, object]:
-    return {"format": CONFIG_FORMAT, "config": config.as_dict(), "versions": versions()}
-
-
-def _check_resume(config: EvaluationConfig, out: Path) -> None:
-    path = out / CONFIG_FILE
-    try:
-        record = json.loads(path.read_text())
-        if record.get("format") != CONFIG_FORMAT:
-            raise ValueError(f"format {record.get('format')!r}")
-        stored, stored_versions = dict(record["config"]), dict(record["versions"])
-    except FileNotFoundError:
-        raise StudyFileError(
-            f"{out / 'trials.csv'} has no {CONFIG_FILE} beside it; use another --out"
-        ) from None
-    except (ValueError, KeyError, TypeError, AttributeError) as err:
-        raise StudyFileError(f"{path} is not an evaluation configuration ({err}); restore it") from None
-    mine = config.as_dict()
-    changed = {
-        k: (stored.get(k), mine.get(k))
-        for k in sorted(set(stored) | set(mine))
-        if stored.get(k) != mine.get(k)
-    }
-    if changed:
-        listed = "; ".join(f"{k}: {a!r} in the evaluation, {b!r} now" for k, (a, b) in changed.items())
-        raise StudyFileError(
-            f"--resume with a different configuration ({listed}); use the same or another --out"
-        )
-    moved = {k: v for k, v in differences(stored_versions, versions()).items() if k in RESULT_VERSIONS}
-    if moved:
-        listed = "; ".join(f"{k} {a} in the evaluation, {b} now" for k, (a, b) in moved.items())
-        raise StudyFileError(f"--resume with other versions ({listed}); reinstall those or use another --out")
-
-
-def _run(jobs: list, workers: int) -> Iterator[list[dict[str, object]]]:
-    if workers <= 1 or len(jobs) <= 1:
-        yield from map(_scene_job, jobs)
-        return
-    with get_context("fork").Pool(workers) as pool:  # no renderer is open in an evaluation
-        yield from pool.imap(_scene_job, jobs)
-
-
-def _sync(f: Any) -> None:
-    import os
-
-    f.flush()
-    os.fsync(f.fileno())
-
-
-def _progress(done: int, total: int) -> None:
-    width = 30
-    filled = int(width * done / max(1, total))
-    sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} trials")
 
 
 def _int(name: str, value: object, lo: int, hi: int) -> int:

@@ -83,6 +83,21 @@ def as_generator(rng: object) -> np.random.Generator:
         raise InvalidArgumentError(f"{want}; got {_brief(rng)}") from err
 
 
+def check_ranges(params: object, ranges: tuple[tuple[str, float, float, bool, str], ...]) -> None:
+    """Each field of the frozen ``params`` named in ``ranges`` ((field, lo, hi, lo_open, unit))
+    checked as a real number in its range and stored as a float."""
+    for name, lo, hi, lo_open, unit in ranges:
+        value = _real(name, getattr(params, name), lo, hi, lo_open=lo_open, unit=unit)
+        object.__setattr__(params, name, value)
+
+
+def require_generator(rng: object) -> np.random.Generator:
+    """``rng`` if it is a numpy Generator (what a ``draw`` of parameters takes); InvalidTypeError else."""
+    if not isinstance(rng, np.random.Generator):
+        raise InvalidTypeError(f"rng must be a numpy Generator; got {type(rng).__name__}")
+    return rng
+
+
 def checked_observation(obs: object) -> Observation:
     if not isinstance(obs, Observation):
         raise InvalidTypeError(f"act takes an Observation; got {type(obs).__name__}")
@@ -243,13 +258,11 @@ class ParticipantParams:
     turn_tol_rad: float
 
     def __post_init__(self) -> None:
-        for name, lo, hi, lo_open, unit in PARTICIPANT_RANGES:
-            _real(name, getattr(self, name), lo, hi, lo_open=lo_open, unit=unit)
+        check_ranges(self, PARTICIPANT_RANGES)
 
     @classmethod
     def draw(cls, rng: np.random.Generator) -> ParticipantParams:
-        if not isinstance(rng, np.random.Generator):
-            raise InvalidTypeError(f"rng must be a numpy Generator; got {type(rng).__name__}")
+        rng = require_generator(rng)
         return cls(
             reaction_s=float(np.clip(0.25 * np.exp(rng.normal(0.0, 0.3)), 0.12, 0.6)),
             dwell_s=float(max(0.08, rng.normal(0.18, 0.04))),

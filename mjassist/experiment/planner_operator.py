@@ -37,7 +37,6 @@ from numpy.typing import ArrayLike
 from mjassist.arrays import FloatArray
 from mjassist.checks import brief as _brief
 from mjassist.checks import flag as _flag
-from mjassist.checks import real as _real
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
 from mjassist.experiment.operators import (
     KEYPAD_SPEED_M_S,
@@ -49,8 +48,10 @@ from mjassist.experiment.operators import (
     Operator,
     as_generator,
     best_key,
+    check_ranges,
     checked_observation,
     checked_target,
+    require_generator,
 )
 from mjassist.geometry.se2 import wrap_angle_scalar
 from mjassist.geometry.space import SE2
@@ -117,9 +118,7 @@ class PlannerParams:
     max_retries: int
 
     def __post_init__(self) -> None:
-        for name, lo, hi, lo_open, unit in PLANNER_RANGES:
-            value = _real(name, getattr(self, name), lo, hi, lo_open=lo_open, unit=unit)
-            object.__setattr__(self, name, value)
+        check_ranges(self, PLANNER_RANGES)
         r = self.max_retries
         if isinstance(r, bool | np.bool_) or not isinstance(r, int | np.integer):
             raise InvalidTypeError(f"max_retries must be an int; got {_brief(r)} of type {type(r).__name__}")
@@ -129,8 +128,7 @@ class PlannerParams:
 
     @classmethod
     def draw(cls, rng: np.random.Generator) -> PlannerParams:
-        if not isinstance(rng, np.random.Generator):
-            raise InvalidTypeError(f"rng must be a numpy Generator; got {type(rng).__name__}")
+        rng = require_generator(rng)
         u = rng.uniform
         return cls(
             delay_s=float(u(0.2, 0.3)),

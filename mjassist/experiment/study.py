@@ -12,18 +12,16 @@ import csv
 import dataclasses
 import functools
 import hashlib
-import json
 import logging
-import os
 import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 
 from mjassist.errors import InvalidArgumentError, InvalidTypeError, StudyFileError
+from mjassist.experiment import results_file
 from mjassist.experiment.metrics import metrics
 from mjassist.experiment.operators import (
     GoalSwitchingOperator,
@@ -34,11 +32,11 @@ from mjassist.experiment.operators import (
     ScriptedOperator,
     SimulatedParticipant,
 )
+from mjassist.experiment.results_file import max_workers
 from mjassist.experiment.seeds import DEV_EVALUATION_START
 from mjassist.experiment.setup import TrialSetup
 from mjassist.experiment.trial import run_trial
 from mjassist.names import DEFAULT_MODES, MAX_OBJECTS, MODES, OPERATORS, Bank, Mode, parse_bank
-from mjassist.provenance import differences, versions
 
 log = logging.getLogger(__name__)
 
@@ -51,8 +49,6 @@ MAX_TRIALS = 1000  # scene seeds are 1000 * participant + trial: more would repe
 MAX_TIMEOUT_S = 3600.0
 # Scene seeds are 10^6 seed + 1000 participant + trial: below the development evaluation's range.
 MAX_SEED = DEV_EVALUATION_START // 1_000_000 - 1
-# Versions that move a seeded study's rows; the platform string (kernel build) does not.
-RESULT_VERSIONS = ("mjassist", "mujoco", "dm-control", "numpy", "scipy", "python")
 KEY_COLUMNS = ["participant", "trial", "mode"]
 COLUMNS = [
     *KEY_COLUMNS,
@@ -264,66 +260,16 @@ def read_rows(path: Path, config: StudyConfig | None = None) -> list[dict[str, s
     return rows
 
 
-def repair(path: Path) -> int:
-    """Cut an unterminated last line (power loss, disk full) back to the last complete row;
-    returns the bytes removed (0 if the file ended cleanly)."""
-    data = path.read_bytes()
-    if not data or data.endswith(b"\n"):
-        return 0
-    keep = data.rfind(b"\n") + 1
-    if keep == 0:
-        raise StudyFileError(f"{path} has no complete header line; it is not a trials.csv of a study")
-    with path.open("r+b") as f:
-        f.truncate(keep)
-        f.flush()
-        os.fsync(f.fileno())
-    return len(data) - keep
-
-
-def _config_record(config: StudyConfig) -> dict[str, object]:
-    return {"format": CONFIG_FORMAT, "config": config.as_dict(), "versions": versions()}
-
-
 def check_resume(config: StudyConfig, out: Path) -> None:
     """Refuse to continue a study in ``out`` whose configuration or versions differ from these,
     naming every differing field."""
-    path = out / CONFIG_FILE
-    if not path.is_file():
-        raise StudyFileError(
-            f"{out / 'trials.csv'} has no {CONFIG_FILE} beside it, so it cannot be checked; "
-            "start the study again in another --out"
-        )
-    try:
-        record = json.loads(path.read_text())
-        if record.get("format") != CONFIG_FORMAT:
-            raise ValueError(f"format {record.get('format')!r}")
-        stored, stored_versions = dict(record["config"]), dict(record["versions"])
-    except (ValueError, KeyError, TypeError, AttributeError) as err:
-        raise StudyFileError(f"{path} is not a study configuration ({err}); restore it") from None
-    mine = config.as_dict()
-    changed = {
-        k: (stored.get(k), mine.get(k))
-        for k in sorted(set(stored) | set(mine))
-        if stored.get(k) != mine.get(k)
-    }
-    if changed:
-        listed = "; ".join(f"{k}: {a!r} in the study, {b!r} now" for k, (a, b) in changed.items())
-        raise StudyFileError(
-            f"--resume with a different configuration ({listed}); use the study's or another --out"
-        )
-    moved = {k: v for k, v in differences(stored_versions, versions()).items() if k in RESULT_VERSIONS}
-    if moved:
-        listed = "; ".join(f"{k} {a} in the study, {b} now" for k, (a, b) in moved.items())
-        raise StudyFileError(
-            f"--resume with other versions ({listed}): rows would mix results; "
-            "reinstall those or use another --out"
-        )
+    results_file.check_resume(out / CONFIG_FILE, CONFIG_FORMAT, config.as_dict(), "study")
 
 
 def _write_config(config: StudyConfig, out: Path) -> None:
     from mjassist.outputs import write_json
 
-    write_json(out / CONFIG_FILE, _config_record(config))
+    write_json(out / CONFIG_FILE, results_file.config_record(CONFIG_FORMAT, config.as_dict()))
 
 
 def run_study(
@@ -345,7 +291,7 @@ def run_study(
     if path.exists():
         check_resume(config, out)
         read_rows(path, config)  # a corrupt file is refused before anything is appended
-        cut = repair(path)
+        cut = results_file.repair(path)
         if cut:
             log.warning("%s: cut a partial last row (%d bytes) left by an interrupted run", path, cut)
     else:
@@ -365,41 +311,15 @@ def run_study(
         writer = csv.DictWriter(f, fieldnames=COLUMNS)
         if new_file:
             writer.writeheader()
-            _sync(f)
-        for rows in _blocks(todo, workers):
+            results_file.sync(f)
+        for rows in results_file.pool_map(_block, todo, workers):
             writer.writerows(rows)
-            _sync(f)  # an interrupted study keeps every finished block
+            results_file.sync(f)  # an interrupted study keeps every finished block
             finished += len(rows)
             if progress:
-                _progress(finished, total)
+                results_file.progress(finished, total)
     if progress:
         sys.stderr.write("\n")
     from mjassist.experiment.report import write_report
 
     return write_report(config, read_rows(path, config), out)
-
-
-def max_workers() -> int:
-    """The most worker processes a study takes: four per core."""
-    return 4 * (os.cpu_count() or 1)
-
-
-def _sync(f) -> None:  # type: ignore[no-untyped-def]
-    f.flush()
-    os.fsync(f.fileno())
-
-
-def _blocks(todo: list, workers: int) -> Iterator[list[dict[str, object]]]:
-    if workers <= 1 or len(todo) <= 1:
-        yield from map(_block, todo)
-        return
-    # fork: workers inherit the loaded libraries; no renderer is open in a study.
-    with get_context("fork").Pool(workers) as pool:
-        yield from pool.imap(_block, todo)
-
-
-def _progress(done: int, total: int) -> None:
-    width = 30
-    filled = int(width * done / max(1, total))
-    sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} trials")
-    sys.stderr.flush()
