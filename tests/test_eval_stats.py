@@ -289,3 +289,21 @@ def test_report_and_plots_are_written(summary: dict[str, Any], tmp_path: Path) -
     assert names == sorted(f"{s}.{e}" for s in ("time_to_success_s", "position_error_mm", "survival")
                            for e in ("pdf", "png"))  # fmt: skip
     assert all(p.is_file() and p.stat().st_size > 1000 for p in paths)
+
+
+def test_the_best_assisted_mode_is_the_most_successful_then_the_fastest() -> None:
+    from mjassist.experiment.eval_summary import _best_assisted
+
+    def mode(rate: float, time: float) -> dict[str, float]:
+        return {"grasp_success_rate": rate, "median_time_to_success_s": time}
+
+    modes = {
+        "manual": mode(0.6, 6.0),
+        "paper": mode(0.99, 2.0),  # the rule as written is compared with the best, never it
+        "bayes+pull0": mode(0.99, 2.0),  # nor is an ablation
+        "hindsight": mode(0.74, 3.3),  # the fastest median, but a quarter of its grasps fail
+        "bayes": mode(0.94, 3.7),
+        "greedy": mode(0.94, 3.6),
+    }
+    assert _best_assisted(modes, "manual") == "greedy"
+    assert _best_assisted({"manual": mode(0.6, 6.0)}, "manual") is None

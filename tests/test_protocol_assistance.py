@@ -116,33 +116,46 @@ def _estimator(beta: float = 100.0) -> IntentEstimator:
     return IntentEstimator(BANK, "hindsight", hindsight_beta_per_m=beta, cap=0.999999, hysteresis=0.0)
 
 
-def _cost_to_go(pose: np.ndarray) -> np.ndarray:
-    """V_g(x) by its definition: the path left from the waypoint nearest x, plus the distance to it."""
+def _user_progress(hand: np.ndarray, predicted: np.ndarray) -> np.ndarray:
+    """V_g(x + u dt) - V_g(x) per goal by its definition, both from the waypoint nearest the
+    predicted position x + u dt: the path left from it cancels, the distances to it remain."""
     out = []
     for k in range(len(BANK)):
         xz = BANK.states[k, : BANK.lengths[k], :2]
-        d = np.hypot(*(xz - pose[:2]).T)
-        i = int(np.argmin(d))
-        left = np.sum(np.hypot(*np.diff(xz[i:], axis=0).T)) if i < len(xz) - 1 else 0.0
-        out.append(left + d[i])
+        i = int(np.argmin(np.hypot(*(xz - predicted[:2]).T)))
+        out.append(np.hypot(*(xz[i] - predicted[:2])) - np.hypot(*(xz[i] - hand[:2])))
     return np.array(out)
 
 
-def test_the_hindsight_belief_is_the_soft_min_of_each_goals_progress() -> None:
-    est = _estimator()
+def test_the_hindsight_belief_is_the_soft_min_of_the_users_progress() -> None:
+    est = _estimator(20.0)  # a belief short of the cap
     est.reset(START)
-    v0 = _cost_to_go(START)
-    pose = START.copy()
+    pose, progress = START.copy(), np.zeros(len(BANK))
     for i in range(12):  # along candidate 2's line, at its own pace
         u = BANK.velocities[2, i]
         e = est.update(pose, u)
+        progress += _user_progress(pose, pose[:2] + u * BANK.dt_s)
         pose = BANK.states[2, i + 1].copy()
-    predicted = pose.copy()  # the estimator predicts one step ahead: x + u dt is the next waypoint
-    progress = _cost_to_go(predicted) - v0
-    want = np.exp(-100.0 * (progress - progress.min()))
+    want = np.exp(-20.0 * (progress - progress.min()))
     np.testing.assert_allclose(e.costs, progress, atol=1e-9)
     np.testing.assert_allclose(e.belief, want / want.sum(), rtol=1e-9)
     assert e.selected == 2
+
+
+def test_the_hindsight_belief_reads_the_users_input_not_the_assisted_motion() -> None:
+    # The assistance has carried the hand to candidate 0's grasp; the user now presses toward
+    # candidate 1's. The hand does not move (held there), yet the belief must follow the input.
+    est = IntentEstimator(BANK, "hindsight", hysteresis=0.0)
+    at_0 = BANK.grasps[0].pose.copy()
+    est.reset(START)
+    for i in range(BANK.lengths[0] - 1):
+        est.update(BANK.states[0, i], BANK.velocities[0, i])
+    assert est.selected == 0
+    toward_1 = BANK.grasps[1].pose[:2] - at_0[:2]
+    u = 0.1 * toward_1 / np.hypot(*toward_1)
+    for _ in range(60):  # 2.4 s of pressing: the evidence of the 2 s reach to 0 is outweighed
+        e = est.update(at_0, u)
+    assert e.selected == 1 and e.belief[1] > 0.9
 
 
 def test_the_hindsight_action_is_the_belief_weighted_action_toward_the_goals() -> None:

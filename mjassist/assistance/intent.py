@@ -13,9 +13,12 @@ x_hat^T Q x_hat + u_hat^T R u_hat with x_hat = phi - x_g(phase), u_hat = u - u_g
   of the same corrected costs (Javdani et al., shared autonomy via hindsight optimisation), capped
   below certainty, relaxing toward uniform while the user is idle, with hysteresis on selection.
 - ``hindsight``: Javdani et al.'s belief (hindsight optimisation): the MaxEnt posterior
-  p(g | path) proportional to exp(-beta_h (V_g(x_t) - V_g(x_0))), the soft-min of each goal's
-  cost to go V_g (m: the path left along its trajectory from the phase plus the distance to it),
-  capped below certainty; the costs are V_g(x_t) - V_g(x_0); hysteresis on selection.
+  p(g | inputs) proportional to exp(-beta_h sum_t [V_g(x_t + u_t dt) - V_g(x_t)]), the progress
+  the user's own inputs u_t made toward each goal's soft-min cost to go V_g (m: the path left
+  along its trajectory from the phase plus the distance to it), capped below certainty; the costs
+  are that sum. (Summed over the user's inputs, not the assisted motion: once the assistance
+  carried the hand to one goal, the hand's own path would keep confirming it.) Hysteresis on
+  selection.
 """
 
 from __future__ import annotations
@@ -219,8 +222,9 @@ class IntentEstimator:
         # The path left along each trajectory from each waypoint, m (0 at and after its end).
         step_m = np.hypot(*np.diff(self._xz, axis=1).transpose(2, 0, 1)) if t > 1 else np.zeros((m, 0))
         self._to_go_m = np.concatenate([np.cumsum(step_m[:, ::-1], axis=1)[:, ::-1], np.zeros((m, 1))], 1)
-        self._start_cost_m = np.zeros(m)
+        self._user_progress_m = np.zeros(m)
         start = self._rows * (t + 2 * pad) + pad  # flat index of each trajectory's waypoint 0
+        self._start = start
         self._window = start[:, None] + self._offsets  # (m, 2W + 1) around phase 0
         self._corner = start[:, None] + np.array([-1, 0, 1])
         # The discount e^(-decay tau) per steps to go, from -(T - 1) to T - 1 (index steps + T - 1):
@@ -245,7 +249,7 @@ class IntentEstimator:
             d2 = np.sum((self._xz - SE2.translation(pose)) ** 2, axis=-1)
             d2[~self.bank.valid] = np.inf
             self.phase = np.argmin(d2, axis=1)
-            self._start_cost_m = self._cost_to_go(self.phase, np.sqrt(d2[self._rows, self.phase]))
+        self._user_progress_m = np.zeros(m)
 
     def update(self, pose: ArrayLike, user_velocity: ArrayLike) -> IntentEstimate:
         """Advance one control step from gripper ``pose`` (3,) and the user's (2,) m/s (as
@@ -293,7 +297,10 @@ class IntentEstimator:
             dtheta = SE2.angle_difference(SE2.angle(pose), self._theta[phase + self._base])
             costs += c.theta_weight * dtheta * dtheta
         if self.mode is IntentMode.HINDSIGHT:
-            costs = self._cost_to_go(phase, np.sqrt(dist2)) - self._start_cost_m
+            # V_g where the input leads minus V_g where the hand is, both from this phase.
+            here = np.abs(self._p[self._start + phase] - complex(x, z))
+            self._user_progress_m = self._user_progress_m + (np.sqrt(dist2) - here)
+            costs = self._user_progress_m
             self._hindsight_belief(costs)
         elif self.mode is IntentMode.BAYES:
             self._update_belief(costs, idle_input(float(ux), float(uz)))
@@ -329,7 +336,7 @@ class IntentEstimator:
         return self._to_go_m[self._rows, phase] + distance_m
 
     def _hindsight_belief(self, progress_m: FloatArray) -> None:
-        """The hindsight posterior from V_g(x_t) - V_g(x_0) (m,), uniform prior; capped."""
+        """The hindsight posterior from the user's summed progress (m,), uniform prior; capped."""
         m = len(progress_m)
         logb = -self.hindsight_beta * progress_m
         logb -= logb[logb.argmax()]

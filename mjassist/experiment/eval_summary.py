@@ -237,12 +237,12 @@ def _paired(
 
 def _best_assisted(modes: dict[str, dict[str, Any]], baseline: str) -> str | None:
     """The assisted mode (not the baseline, the paper's rule or an ablation ``x+y``) with the
-    lowest median time to success, then the highest grasp success rate."""
+    highest grasp success rate (the primary outcome), then the lowest median time to success."""
     candidates = [m for m in modes if m not in (baseline, "paper") and "+" not in m]
 
     def rank(m: str) -> tuple[float, float]:
         time, rate = modes[m]["median_time_to_success_s"], modes[m]["grasp_success_rate"]
-        return (math.inf if time is None else time, -(0.0 if rate is None else rate))
+        return (-(0.0 if rate is None else rate), math.inf if time is None else time)
 
     return min(candidates, key=rank, default=None)
 
