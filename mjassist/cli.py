@@ -592,7 +592,8 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="*",
         choices=ABLATION_NAMES,
         default=[],
-        help="also run the ablation mode with: pull0 (no LQR pull), nohome (no homing), verified "
+        help="also run the ablation mode with: pull0 (no LQR pull), nohome (no homing), noguide (no "
+        "approach guide), verified "
         "(an oracle bank of verified candidates)",
     )
     p.add_argument(

@@ -19,7 +19,9 @@ def synthetic_log(seed: int = 0, n_objects: int = 5, mode: str = "greedy") -> Tr
     grasps = mja.generate_grasps(scene, features, mja.ContactModel.from_demo("pinch"), seed=seed)
     plan = mja.plan_assistance(scene, grasps.candidates[:6], merge=False)  # the goldens' six
     bank = plan.bank
-    assistant = plan.assistant(mode)
+    # Without the approach guide: the fixture replays the trajectory's own velocities and ends
+    # with its last waypoint, where the guide (slowing the last 12 mm) would not yet have closed.
+    assistant = plan.assistant(mode, guide=False)
     data = scene.new_data()
     pose = scene.gripper.tcp_pose(data)
     assistant.reset(pose, scene.gripper.aperture(data))

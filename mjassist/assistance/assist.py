@@ -4,9 +4,11 @@ Modes (``Mode``): ``manual``, ``paper``, ``greedy``, ``bayes``, ``blend``, each 
 class (``arbitration``). Each step the assistant checks the input, updates the intent estimate the
 mode reads and lets its arbitration choose the velocity and the assistance weight. What the
 assisted modes share stays here: while it assists, the system sets theta (rate-limited) and the
-aperture from the selected trajectory; it closes once the grasp pose is reached within tolerance,
-theta is aligned and the user has released the keys: the feedback then homes the hand onto the
-grasp (for at most ``settle_s``) and the fingers close within ``close_precision_m``.
+aperture from the selected trajectory; on its approach leg the approach guide (``guide``) keeps
+the hand on the approach axis and stops it at the grasp; it closes once the grasp pose is reached
+within tolerance, theta is aligned and the user has released the keys (or presses on along the
+approach): the feedback then homes the hand onto the grasp (for at most ``settle_s``) and the
+fingers close within ``close_precision_m``.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from mjassist.assistance.arbitration import (
     checked_arbitration,
 )
 from mjassist.assistance.command import Command, StepInfo, UserInput
+from mjassist.assistance.guide import GUIDE_RADIUS_M, ApproachGuide
 from mjassist.assistance.intent import (
     IntentEstimate,
     IntentEstimator,
@@ -44,11 +47,13 @@ from mjassist.checks import real as _real
 from mjassist.errors import InvalidArgumentError, InvalidTypeError, NumericalError
 from mjassist.geometry import se2
 from mjassist.geometry.space import SE2
+from mjassist.grasping.grasps import approach_axis
 
 MAX_SPEED_M_S = 0.5  # the vx, vz servos' range
 # Every mode's top speed of the hand: the keypad's. Time gained by assistance then comes from
 # understanding the user (straighter paths, no waiting), never from a faster hand.
 TOP_SPEED_M_S = 0.1
+PUSH_COS = math.cos(math.pi / 4) - 1e-12  # a keypad diagonal on a straight approach still confirms
 HOME_GAIN_PER_S = 8.0  # homing onto the grasp once the keys are released: 5 mm -> 1.5 mm in 0.15 s
 INTENT_OPTIONS = ("cost", "beta", "cap", "idle_relax", "hysteresis", "hindsight_beta_per_m")
 
@@ -77,6 +82,8 @@ class Assistant:
         blend_margin: float = 0.3,
         top_speed_m_s: float = TOP_SPEED_M_S,
         home: bool = True,
+        guide: bool = True,
+        guide_radius_m: float = GUIDE_RADIUS_M,
         arbitration: type[Arbitration] | None = None,
         **intent_options: Any,
     ) -> None:
@@ -108,6 +115,7 @@ class Assistant:
         close_tolerance_rad = _real("close_tolerance_rad", close_tolerance_rad, lo=0.0, lo_open=True)
         self.top_speed = _real("top_speed_m_s", top_speed_m_s, lo=0.0, hi=MAX_SPEED_M_S, lo_open=True)
         self.home = _flag("home", home)
+        self.guide = ApproachGuide.from_bank(bank, radius_m=guide_radius_m) if _flag("guide", guide) else None
         rule = ARBITRATIONS[self.mode] if arbitration is None else checked_arbitration(arbitration)
         self.bank, self.dt_s = bank, bank.dt_s
         self.gains = gains if gains is not None else solve_gains(schedule, bank.dt_s, bank.states.shape[1])
@@ -123,6 +131,7 @@ class Assistant:
             IntentEstimator(bank, rule.intent, **intent_options) if rule.intent is not None else None
         )
         self._grasp_xz = np.array([SE2.translation(g.pose) for g in bank.grasps]).reshape(-1, 2)
+        self._axes = approach_axis(np.array([SE2.angle(g.pose) for g in bank.grasps])).reshape(-1, 2)
         self._theta_ref, self._apertures = SE2.angle(bank.states), bank.apertures  # (m, T) each
         self.hand = bank.hand
         self.reset(np.zeros(3), self.hand.max_aperture_m)
@@ -167,7 +176,7 @@ class Assistant:
                 self.estimator.select(resting)
                 sel = resting
         velocity, weight = self.arbitration.arbitrate(user_velocity, est, sel)
-        velocity = self._assisted_hand(pose, est, sel, weight, idle, velocity, events)
+        velocity = self._assisted_hand(pose, est, sel, weight, idle, user_velocity, velocity, events)
         if keys is not None:  # the user may close (0) and open (.) in every mode: a way out
             if keys.close and not self._closing:
                 self._closing = True
@@ -186,6 +195,7 @@ class Assistant:
         sel: int,
         weight: float,
         idle: bool,
+        user_velocity: FloatArray,
         velocity: FloatArray,
         events: list[str],
     ) -> FloatArray:
@@ -208,7 +218,12 @@ class Assistant:
             phase = int(est.phase[sel])
             self._turn_toward(float(self._theta_ref[sel, phase]))
             self._aperture = float(self._apertures[sel, phase])
-        if not (idle and self._at_grasp(pose, sel, int(est.steps_to_go[sel]))):
+        if self.guide is not None and weight > 0.0:
+            velocity = self.guide.apply(pose, velocity, sel, weight)
+        # Pressing on along the approach at the grasp confirms it as releasing the keys does (a
+        # continuous input is seldom exactly still, and blend's robot action ignores the push).
+        at_grasp = self._at_grasp(pose, sel, int(est.steps_to_go[sel]))
+        if not (at_grasp and (idle or self._pushing_in(user_velocity, sel))):
             self._settling = 0
             return velocity
         if not self.home:  # the ablation without homing: close where the hand is
@@ -245,6 +260,13 @@ class Assistant:
         empty = np.zeros(m)
         info = StepInfo(Mode.MANUAL, -1, empty, empty, np.zeros(m, np.int64), 0.0, tuple(events))
         return self._command(velocity), info
+
+    def _pushing_in(self, user_velocity: FloatArray, sel: int) -> bool:
+        """Whether the user's (2,) velocity points within 45 degrees of candidate ``sel``'s
+        approach axis (into its grasp)."""
+        ux, uz = user_velocity.tolist()
+        ax, az = self._axes[sel].tolist()
+        return ux * ax + uz * az >= PUSH_COS * math.hypot(ux, uz) > 0.0
 
     def _in_basin(self, est: IntentEstimate, sel: int) -> bool:
         return sel >= 0 and float(est.distance_m[sel]) < BASIN_CUTOFF * self.basin_m

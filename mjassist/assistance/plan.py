@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from mjassist.arrays import FloatArray
 from mjassist.assistance.assist import Assistant, Mode
 from mjassist.assistance.lqr import PAPER_SCHEDULE, CostSchedule, GainTable, solve_gains
 from mjassist.assistance.trajectory import (
@@ -21,7 +22,7 @@ from mjassist.assistance.trajectory import (
 from mjassist.geometry.space import SE2
 from mjassist.grasping.contact_model import ContactModel
 from mjassist.grasping.generate import DEFAULT_SAMPLES, generate_grasps
-from mjassist.grasping.grasps import GraspCandidate
+from mjassist.grasping.grasps import GraspCandidate, approach_axis
 from mjassist.grasping.select import DEFAULT_MAX_CANDIDATES
 from mjassist.perception.features import SurfaceFeatures, scan
 from mjassist.scene.scene import Scene
@@ -55,6 +56,10 @@ class AssistancePlan:
 # cannot be told apart, and the system, not the user, sets the orientation.
 MERGE_DISTANCE_M = 0.01
 MERGE_ANGLE_RAD = np.pi / 4
+# Along the better candidate's approach axis the offset may reach this far: grasps on one line at
+# different depths are told apart only by where the hand stops, and a person's late release
+# (0.2-0.3 s at 0.1 m/s) carries it 2-3 cm; the approach guide stops the hand at the kept one.
+MERGE_DEPTH_M = 0.03
 
 
 def merge_near_duplicates(
@@ -62,20 +67,33 @@ def merge_near_duplicates(
     *,
     distance_m: float = MERGE_DISTANCE_M,
     angle_rad: float = MERGE_ANGLE_RAD,
+    depth_m: float = MERGE_DEPTH_M,
 ) -> list[GraspCandidate]:
-    """``grasps`` (best-ranked first) without those within ``distance_m`` and ``angle_rad`` of a
-    better-ranked candidate on the same object: near-duplicates would otherwise compete for the
+    """``grasps`` (best-ranked first) without those on the same object as a better-ranked
+    candidate, within ``angle_rad`` of its orientation and, in its approach frame, within
+    ``distance_m`` across its approach axis and ``depth_m`` along it (``depth_m`` >= ``distance_m``:
+    every pair within ``distance_m`` merges). Near-duplicates would otherwise compete for the
     user's intent (the belief fights the hysteresis, the hand re-tilts between them)."""
     kept: list[GraspCandidate] = []
     for g in grasps:
         if not any(
             k.object_id == g.object_id
-            and float(SE2.translation_distance(k.pose, g.pose)) <= distance_m
             and float(SE2.rotation_distance(k.pose, g.pose)) <= angle_rad
+            and _within_line(k.pose, g.pose, distance_m, max(depth_m, distance_m))
             for k in kept
         ):
             kept.append(g)
     return kept
+
+
+def _within_line(kept: FloatArray, pose: FloatArray, across_m: float, along_m: float) -> bool:
+    """Whether ``pose`` lies within ``across_m`` of ``kept``'s approach line and ``along_m`` of it
+    along the line (both (3,) poses)."""
+    offset = SE2.translation(pose) - SE2.translation(kept)
+    axis = approach_axis(SE2.angle(kept))
+    along = float(offset @ axis)
+    across = float(offset[0] * axis[1] - offset[1] * axis[0])
+    return abs(across) <= across_m and abs(along) <= along_m
 
 
 def plan_assistance(

@@ -4,12 +4,12 @@ Scene k of an evaluation is ``seeds.evaluation_seeds(split, scenes)[k]`` (the he
 by default). It is set up once (``TrialSetup.prepare``: a generated, not verified, bank; the
 operator's intended grasp one that holds) and every operator model runs it in every condition:
 the modes, then the ablations (``bayes+pull0``: the LQR pull off, only theta and the fingers
-automated; ``bayes+nohome``: no homing before the close; ``bayes+verified``: a bank of verified
-candidates only, an oracle). An operator's parameters and random stream are seeded by
-(seed, scene, operator), the same in every condition. Rows (``strict`` metrics) are appended to
-``trials.csv`` as each scene ends and fsynced; ``resume`` skips the trials already there;
-``workers`` > 1 runs scenes in processes with identical rows. ``report`` files come from
-``eval_report``.
+automated; ``bayes+nohome``: no homing before the close; ``bayes+noguide``: no approach guide;
+``bayes+verified``: a bank of verified candidates only, an oracle). An operator's parameters and
+random stream are seeded by (seed, scene, operator), the same in every condition. Rows (``strict``
+metrics) are appended to ``trials.csv`` as each scene ends and fsynced; ``resume`` skips the trials
+already there; ``workers`` > 1 runs scenes in processes with identical rows. ``report`` files come
+from ``eval_report``.
 """
 
 from __future__ import annotations
@@ -57,6 +57,7 @@ CONFIG_FORMAT = "mjassist-evaluation"
 ABLATIONS: dict[str, tuple[dict[str, Any], Bank]] = {  # name -> (Assistant options, bank)
     "pull0": ({"pull": 0.0}, Bank.GENERATED),
     "nohome": ({"home": False}, Bank.GENERATED),
+    "noguide": ({"guide": False}, Bank.GENERATED),
     "verified": ({}, Bank.VERIFIED),
 }
 assert tuple(ABLATIONS) == ABLATION_NAMES

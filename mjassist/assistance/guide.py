@@ -1,0 +1,110 @@
+"""The approach guide: a virtual fixture on the selected candidate's approach leg.
+
+Near the grasp the paper's LQR pull (K ~ 1-1.6 /s) is weak beside the user's 0.1 m/s: a diagonal
+key or a straight-down press on a tilted approach slides the open fingers sideways into the
+neighbours, and a late release (a person's reaction time, 0.2-0.3 s) carries the hand 2-3 cm past
+the grasp, onto whatever lies deeper on the same line. Inside the approach corridor (the leg from
+the pre-grasp pose to the grasp, ``radius_m`` either side of it) the guide therefore, in proportion
+to the assistance weight ``strength`` in [0, 1]:
+
+- replaces the motion across the approach axis by a feedback onto the axis (``gain_per_s``),
+  fading in from nothing at the pre-grasp pose to all of it ``FULL_GUIDE_M`` before the grasp, so
+  that the user may still line the hand up at the pre-grasp pose (and leave sideways from there);
+- lets the hand go no deeper than the grasp, slowing within its last ``speed / gain_per_s``,
+  and no deeper than the pre-grasp pose (or where it is, if deeper) while the hand is turned
+  more than ``ALIGN_RAD`` off the grasp's orientation (a hand still turning, after the intent
+  changed between two grasps of one object, would land its fingers on the object's top).
+
+Backing out along the axis is never held back, and the intent estimate still reads the user's own
+input, so a user who means another grasp is let go as before (pull away, or back out and leave).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mjassist.arrays import FloatArray
+from mjassist.assistance.trajectory import TrajectoryBank
+from mjassist.checks import real as _real
+from mjassist.geometry.se2 import angle_difference
+from mjassist.geometry.space import SE2
+from mjassist.grasping.grasps import approach_axis
+
+GUIDE_RADIUS_M = 0.02  # the corridor's half-width: a key's 4 mm step per control tick, five times over
+GUIDE_GAIN_PER_S = 8.0  # as the homing: 0.1 m/s stops within 12 mm; lateral 5 mm -> 1.5 mm in 0.15 s
+ALIGN_RAD = np.deg2rad(10.0)  # twice the assistant's close tolerance: the turn is nearly done
+FULL_GUIDE_M = 0.02  # from here to the grasp the fingers are among the neighbours: fully guided
+MAX_DEPTH_M = 0.1  # a reach that starts straight above its grasp: the guide still acts near it only
+ON_LINE_M = 1e-6  # a waypoint this close to the approach line belongs to the approach leg
+
+
+@dataclass(frozen=True)
+class ApproachGuide:
+    """Per candidate (m of them): the grasp position ``grasp_xz`` (m, 2) m and orientation
+    ``theta_rad`` (m,), the unit ``axis`` (m, 2) the hand moves along to grasp, the unit
+    ``across`` (m, 2) it, and ``depth_m`` (m,) how far the approach leg reaches back from the
+    grasp; the corridor's ``radius_m`` and the feedback's ``gain_per_s``."""
+
+    grasp_xz: FloatArray
+    theta_rad: FloatArray
+    axis: FloatArray
+    across: FloatArray
+    depth_m: FloatArray
+    radius_m: float = GUIDE_RADIUS_M
+    gain_per_s: float = GUIDE_GAIN_PER_S
+
+    @classmethod
+    def from_bank(
+        cls, bank: TrajectoryBank, *, radius_m: float = GUIDE_RADIUS_M, gain_per_s: float = GUIDE_GAIN_PER_S
+    ) -> ApproachGuide:
+        """The guide for every trajectory of ``bank``; the corridor is each trajectory's trailing
+        run of waypoints on its grasp's approach line (the approach leg), at most ``MAX_DEPTH_M``."""
+        radius_m = _real("radius_m", radius_m, lo=0.0, lo_open=True)
+        gain_per_s = _real("gain_per_s", gain_per_s, lo=0.0, lo_open=True)
+        m = len(bank)
+        grasp_xz = np.array([SE2.translation(g.pose) for g in bank.grasps]).reshape(m, 2)
+        axis = approach_axis(np.array([SE2.angle(g.pose) for g in bank.grasps])).reshape(m, 2)
+        across = np.stack([-axis[:, 1], axis[:, 0]], -1)
+        depth = np.zeros(m)
+        for k in range(m):
+            offset = SE2.translation(bank.states[k, : bank.lengths[k]]) - grasp_xz[k]  # (n, 2)
+            off_line = np.abs(offset @ across[k]) > ON_LINE_M
+            # The last waypoint off the line ends the transit; everything after it is the leg.
+            first = int(np.flatnonzero(off_line)[-1]) + 1 if off_line.any() else 0
+            depth[k] = min(MAX_DEPTH_M, float(np.max(-(offset[first:] @ axis[k]), initial=0.0)))
+        theta = SE2.angle(bank.states[:, -1]).copy()  # the last waypoint: the grasp's
+        for arr in (grasp_xz, theta, axis, across, depth):
+            arr.flags.writeable = False
+        return cls(grasp_xz, theta, axis, across, depth, radius_m, gain_per_s)
+
+    def apply(self, pose: FloatArray, velocity: FloatArray, k: int, strength: float) -> FloatArray:
+        """The (2,) velocity (m/s) guided on candidate ``k``'s approach from the hand's ``pose``
+        (3,) (x, z m, theta rad) and the (2,) ``velocity`` the arbitration chose; ``velocity``
+        itself (the same array) outside the corridor or at ``strength`` <= 0 (clipped to at most 1)."""
+        if strength <= 0.0:
+            return velocity
+        px, pz, theta = pose.tolist()
+        gx, gz = self.grasp_xz[k].tolist()
+        ax, az = self.axis[k].tolist()
+        cx, cz = self.across[k].tolist()
+        dx, dz = px - gx, pz - gz
+        s, e = dx * ax + dz * az, dx * cx + dz * cz  # along the approach (<= 0 before the grasp), across
+        depth = float(self.depth_m[k])
+        if not (-depth - self.radius_m <= s and abs(e) <= self.radius_m):
+            return velocity
+        alpha = min(1.0, strength)
+        vx, vz = velocity.tolist()
+        va, vc = vx * ax + vz * az, vx * cx + vz * cz
+        if depth > FULL_GUIDE_M:
+            across = alpha * min(1.0, max(0.0, (s + depth) / (depth - FULL_GUIDE_M)))
+        else:
+            across = alpha
+        vc += across * (-self.gain_per_s * e - vc)
+        deepest = -self.gain_per_s * s  # the fastest the hand may still go in (negative past the grasp)
+        if abs(float(angle_difference(theta, self.theta_rad[k]))) > ALIGN_RAD:
+            deepest = min(deepest, max(0.0, -self.gain_per_s * (s + depth)))  # held, not pushed back
+        if va > deepest:
+            va += alpha * (deepest - va)
+        return np.array([va * ax + vc * cx, va * az + vc * cz])
