@@ -47,7 +47,6 @@ from mjassist.checks import real as _real
 from mjassist.errors import InvalidArgumentError, InvalidTypeError, NumericalError
 from mjassist.geometry import se2
 from mjassist.geometry.space import SE2
-from mjassist.grasping.grasps import approach_axis
 
 MAX_SPEED_M_S = 0.5  # the vx, vz servos' range
 # Every mode's top speed of the hand: the keypad's. Time gained by assistance then comes from
@@ -115,7 +114,10 @@ class Assistant:
         close_tolerance_rad = _real("close_tolerance_rad", close_tolerance_rad, lo=0.0, lo_open=True)
         self.top_speed = _real("top_speed_m_s", top_speed_m_s, lo=0.0, hi=MAX_SPEED_M_S, lo_open=True)
         self.home = _flag("home", home)
-        self.guide = ApproachGuide.from_bank(bank, radius_m=guide_radius_m) if _flag("guide", guide) else None
+        self.guide = _flag("guide", guide)
+        # Every candidate's grasp and approach axis: the guide's corridors, the resting and the
+        # pressing-on checks read them.
+        self.approach = ApproachGuide.from_bank(bank, radius_m=guide_radius_m)
         rule = ARBITRATIONS[self.mode] if arbitration is None else checked_arbitration(arbitration)
         self.bank, self.dt_s = bank, bank.dt_s
         self.gains = gains if gains is not None else solve_gains(schedule, bank.dt_s, bank.states.shape[1])
@@ -130,8 +132,6 @@ class Assistant:
         self.estimator = (
             IntentEstimator(bank, rule.intent, **intent_options) if rule.intent is not None else None
         )
-        self._grasp_xz = np.array([SE2.translation(g.pose) for g in bank.grasps]).reshape(-1, 2)
-        self._axes = approach_axis(np.array([SE2.angle(g.pose) for g in bank.grasps])).reshape(-1, 2)
         self._theta_ref, self._apertures = SE2.angle(bank.states), bank.apertures  # (m, T) each
         self.hand = bank.hand
         self.reset(np.zeros(3), self.hand.max_aperture_m)
@@ -218,8 +218,8 @@ class Assistant:
             phase = int(est.phase[sel])
             self._turn_toward(float(self._theta_ref[sel, phase]))
             self._aperture = float(self._apertures[sel, phase])
-        if self.guide is not None and weight > 0.0:
-            velocity = self.guide.apply(pose, velocity, sel, weight)
+        if self.guide and weight > 0.0:
+            velocity = self.approach.apply(pose, velocity, sel, weight)
         # Pressing on along the approach at the grasp confirms it as releasing the keys does (a
         # continuous input is seldom exactly still, and blend's robot action ignores the push).
         at_grasp = self._at_grasp(pose, sel, int(est.steps_to_go[sel]))
@@ -265,7 +265,7 @@ class Assistant:
         """Whether the user's (2,) velocity points within 45 degrees of candidate ``sel``'s
         approach axis (into its grasp)."""
         ux, uz = user_velocity.tolist()
-        ax, az = self._axes[sel].tolist()
+        ax, az = self.approach.axis[sel].tolist()
         return ux * ax + uz * az >= PUSH_COS * math.hypot(ux, uz) > 0.0
 
     def _in_basin(self, est: IntentEstimate, sel: int) -> bool:
@@ -273,7 +273,7 @@ class Assistant:
 
     def _resting_on(self, pose: FloatArray, steps_to_go: IntArray) -> int:
         """The candidate whose grasp the idle hand rests on (nearest within tolerance), or -1."""
-        d = np.hypot(*(self._grasp_xz - SE2.translation(pose)).T)
+        d = np.hypot(*(self.approach.grasp_xz - SE2.translation(pose)).T)
         d[steps_to_go > 1] = np.inf
         k = int(np.argmin(d))
         return k if d[k] <= self.close_tol_m else -1

@@ -65,7 +65,8 @@ class ApproachGuide:
         gain_per_s = _real("gain_per_s", gain_per_s, lo=0.0, lo_open=True)
         m = len(bank)
         grasp_xz = np.array([SE2.translation(g.pose) for g in bank.grasps]).reshape(m, 2)
-        axis = approach_axis(np.array([SE2.angle(g.pose) for g in bank.grasps])).reshape(m, 2)
+        theta = np.array([SE2.angle(g.pose) for g in bank.grasps]).reshape(m)
+        axis = approach_axis(theta).reshape(m, 2)
         across = np.stack([-axis[:, 1], axis[:, 0]], -1)
         depth = np.zeros(m)
         for k in range(m):
@@ -74,7 +75,6 @@ class ApproachGuide:
             # The last waypoint off the line ends the transit; everything after it is the leg.
             first = int(np.flatnonzero(off_line)[-1]) + 1 if off_line.any() else 0
             depth[k] = min(MAX_DEPTH_M, float(np.max(-(offset[first:] @ axis[k]), initial=0.0)))
-        theta = SE2.angle(bank.states[:, -1]).copy()  # the last waypoint: the grasp's
         for arr in (grasp_xz, theta, axis, across, depth):
             arr.flags.writeable = False
         return cls(grasp_xz, theta, axis, across, depth, radius_m, gain_per_s)

@@ -219,9 +219,6 @@ class IntentEstimator:
         self._p = p.ravel()
         self._v = np.pad(uv, ((0, 0), (pad, pad)), mode="edge").ravel()
         self._m = m
-        # The path left along each trajectory from each waypoint, m (0 at and after its end).
-        step_m = np.hypot(*np.diff(self._xz, axis=1).transpose(2, 0, 1)) if t > 1 else np.zeros((m, 0))
-        self._to_go_m = np.concatenate([np.cumsum(step_m[:, ::-1], axis=1)[:, ::-1], np.zeros((m, 1))], 1)
         self._user_progress_m = np.zeros(m)
         start = self._rows * (t + 2 * pad) + pad  # flat index of each trajectory's waypoint 0
         self._start = start
@@ -297,7 +294,8 @@ class IntentEstimator:
             dtheta = SE2.angle_difference(SE2.angle(pose), self._theta[phase + self._base])
             costs += c.theta_weight * dtheta * dtheta
         if self.mode is IntentMode.HINDSIGHT:
-            # V_g where the input leads minus V_g where the hand is, both from this phase.
+            # V_g where the input leads minus V_g where the hand is, both from this phase: the path
+            # left from it cancels, the distances to its waypoint remain.
             here = np.abs(self._p[self._start + phase] - complex(x, z))
             self._user_progress_m = self._user_progress_m + (np.sqrt(dist2) - here)
             costs = self._user_progress_m
@@ -330,10 +328,6 @@ class IntentEstimator:
         self.selected = int(k)
         if self.mode not in (IntentMode.BAYES, IntentMode.HINDSIGHT):
             self.belief = self._one_hot[k]
-
-    def _cost_to_go(self, phase: IntArray, distance_m: FloatArray) -> FloatArray:
-        """V_g (m,): the path left along each trajectory from ``phase`` plus ``distance_m`` to it."""
-        return self._to_go_m[self._rows, phase] + distance_m
 
     def _hindsight_belief(self, progress_m: FloatArray) -> None:
         """The hindsight posterior from the user's summed progress (m,), uniform prior; capped."""
