@@ -8,6 +8,7 @@ exits with 130. The parser imports nothing heavy, so ``mjassist --help`` answers
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import math
 import os
@@ -30,6 +31,7 @@ from mjassist.names import (
     MODES,
     OPERATORS,
     SPLITS,
+    SWEEP_PARAMETERS,
 )
 
 log = logging.getLogger("mjassist")
@@ -197,6 +199,57 @@ def _add_trial_options(p: argparse.ArgumentParser, *, seed: int, objects: int) -
 
 
 # -- commands --------------------------------------------------------------------------------
+
+
+def cluster(text: str) -> str:
+    """``--cluster``: ``local:N`` or a scheduler address, checked without importing Dask."""
+    from mjassist.errors import InvalidArgumentError
+    from mjassist.experiment.executors import ClusterSpec
+
+    try:
+        ClusterSpec.parse(text)
+    except InvalidArgumentError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+    return text
+
+
+def _add_executor_options(p: argparse.ArgumentParser) -> None:
+    """Where the trials run: ``--workers N`` local processes, or ``--cluster`` (Dask), with TLS."""
+    where = p.add_mutually_exclusive_group()
+    where.add_argument(
+        "--workers",
+        type=workers,
+        default=1,
+        help=f"parallel worker processes on this machine, 1..{max_workers()} (default 1)",
+    )
+    where.add_argument(
+        "--cluster",
+        type=cluster,
+        default=None,
+        metavar="ADDRESS",
+        help="run on Dask: local:N (N single-threaded workers on 127.0.0.1) or a running scheduler, "
+        "tcp://HOST:PORT or tls://HOST:PORT (needs mjassist[cluster]; see docs/cluster.md)",
+    )
+    for flag, what in (
+        ("--tls-ca-file", "the CA certificate that signed the scheduler's"),
+        ("--tls-cert", "this client's certificate"),
+        ("--tls-key", "this client's private key (if not in --tls-cert)"),
+    ):
+        p.add_argument(flag, type=Path, default=None, metavar="FILE", help=f"with tls://: {what} (PEM)")
+
+
+def _executor(args: argparse.Namespace):  # type: ignore[no-untyped-def]
+    """The executor of ``--workers`` / ``--cluster`` (a context manager)."""
+    from mjassist.experiment.executors import TlsFiles, open_executor
+
+    tls = TlsFiles(args.tls_ca_file, args.tls_cert, args.tls_key)
+    if args.cluster is not None:
+        log.info("starting or connecting to the Dask cluster %s", args.cluster)
+        with contextlib.suppress(ImportError):  # without it, open_executor says how to install it
+            import distributed  # noqa: F401  # its import sets its loggers' levels; ours must come after
+        # Dask logs every worker and connection at INFO: shown with -v only.
+        logging.getLogger("distributed").setLevel(logging.INFO if args.verbose else logging.WARNING)
+    return open_executor(args.workers, args.cluster, tls)
 
 
 def load_scene(args: argparse.Namespace):  # type: ignore[no-untyped-def]
@@ -369,6 +422,29 @@ def _rows_out(args: argparse.Namespace, default: str, unit: str, outputs: Output
     return out
 
 
+def _run_rows(
+    args: argparse.Namespace,
+    outputs: Outputs,
+    default: str,
+    unit: str,
+    files: tuple[str, ...],
+    run: Callable[[Path, Any], dict[str, Any]],
+) -> tuple[dict[str, Any], Path, float]:
+    """Run ``run(out, executor)`` of a command that appends rows (study, evaluate, sweep) on the
+    executor of ``--workers``/``--cluster``; returns (summary, out, seconds) with ``files`` named
+    as written."""
+    import time
+
+    out = _rows_out(args, default, unit, outputs)
+    t0 = time.perf_counter()
+    with _executor(args) as executor:
+        summary = run(out, executor)
+    outputs.partial.clear()
+    for name in files:
+        outputs.add(out / name)
+    return summary, out, time.perf_counter() - t0
+
+
 def cmd_study(args: argparse.Namespace, outputs: Outputs) -> int:
     from mjassist.experiment.report import format_table
     from mjassist.experiment.study import StudyConfig, run_study
@@ -381,22 +457,25 @@ def cmd_study(args: argparse.Namespace, outputs: Outputs) -> int:
         n_objects=args.objects,
         seed=args.seed,
         timeout_s=args.timeout,
-        scene_file=str(args.scene) if args.scene is not None else None,
+        # Absolute: the workers of a cluster read it too (and check its hash).
+        scene_file=str(args.scene.resolve()) if args.scene is not None else None,
         bank=args.bank,
     )
-    out = _rows_out(args, "out/study", "trial", outputs)
-    summary = run_study(config, out, workers=args.workers, resume=args.resume)
-    outputs.partial.clear()
-    for name in ("study.json", "trials.csv", "summary.json", "accuracy.png", "time.png"):
-        outputs.add(out / name)
+    files = ("study.json", "trials.csv", "summary.json", "accuracy.png", "time.png")
+    summary, out, _ = _run_rows(
+        args,
+        outputs,
+        "out/study",
+        "trial",
+        files,
+        lambda o, ex: run_study(config, o, executor=ex, resume=args.resume),
+    )
     print(format_table(summary))
-    print(f"wrote study.json, trials.csv, summary.json, accuracy.png, time.png in {out}")
+    print(f"wrote {', '.join(files)} in {out}")
     return 0
 
 
 def cmd_evaluate(args: argparse.Namespace, outputs: Outputs) -> int:
-    import time
-
     from mjassist.experiment.evaluation import EvaluationConfig, run_evaluation
 
     config = EvaluationConfig(
@@ -410,15 +489,49 @@ def cmd_evaluate(args: argparse.Namespace, outputs: Outputs) -> int:
         timeout_s=args.timeout,
         seed=args.seed,
     )
-    out = _rows_out(args, "out/evaluate", "scene", outputs)
-    t0 = time.perf_counter()
-    summary = run_evaluation(config, out, workers=args.workers, resume=args.resume)
-    outputs.partial.clear()
-    for name in ("evaluation.json", "trials.csv", "summary.json", "report.md"):
-        outputs.add(out / name)
-    took_s = time.perf_counter() - t0
+    files = ("evaluation.json", "trials.csv", "summary.json", "report.md")
+    summary, out, took_s = _run_rows(
+        args,
+        outputs,
+        "out/evaluate",
+        "scene",
+        files,
+        lambda o, ex: run_evaluation(config, o, executor=ex, resume=args.resume),
+    )
     print(f"{summary['n_trials']} trials on {config.scenes} {config.split} scenes in {took_s:.0f} s")
     print(f"wrote evaluation.json, trials.csv, summary.json, report.md and plots in {out}")
+    return 0
+
+
+def cmd_sweep(args: argparse.Namespace, outputs: Outputs) -> int:
+    from mjassist.experiment.sweep import Axis, SweepConfig, run_sweep
+
+    config = SweepConfig(
+        axes=tuple(Axis.parse(text) for text in args.param),
+        samples=args.samples,
+        design_seed=args.design_seed,
+        scenes=args.scenes,
+        split=args.split,
+        modes=tuple(args.modes),
+        operators=tuple(args.operators),
+        n_objects=args.objects,
+        timeout_s=args.timeout,
+        seed=args.seed,
+    )
+    files = ("sweep.json", "trials.csv", "summary.json", "points.csv", "report.md")
+    summary, out, took_s = _run_rows(
+        args,
+        outputs,
+        "out/sweep",
+        "point of a scene",
+        files,
+        lambda o, ex: run_sweep(config, o, executor=ex, resume=args.resume),
+    )
+    print(
+        f"{summary['n_trials']} trials at {summary['n_points']} points on {config.scenes} {config.split} "
+        f"scenes in {took_s:.0f} s"
+    )
+    print(f"wrote sweep.json, trials.csv, summary.json, points.csv, report.md and plots in {out}")
     return 0
 
 
@@ -471,6 +584,59 @@ def _keymap_epilog() -> str:
     from mjassist.teleop.trial import keymap_text
 
     return keymap_text()
+
+
+def _add_ablation_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--ablations",
+        nargs="*",
+        choices=ABLATION_NAMES,
+        default=[],
+        help="also run the ablation mode with: pull0 (no LQR pull), nohome (no homing), noguide (no "
+        "approach guide), verified (an oracle bank of verified candidates)",
+    )
+    p.add_argument(
+        "--ablation-mode",
+        choices=[m for m in MODES if m != "manual"],
+        default="bayes",
+        help="the mode the ablations modify (default bayes)",
+    )
+
+
+def _add_protocol_options(
+    p: argparse.ArgumentParser,
+    *,
+    scenes: int,
+    modes: Sequence[str],
+    split_help: str,
+    out: str,
+    after_operators: Callable[[argparse.ArgumentParser], None] | None = None,
+) -> None:
+    """The options of a command that runs the evaluation protocol (evaluate, sweep)."""
+    p.add_argument(
+        "--scenes", type=int_in(1, 100_000), default=scenes, help=f"scenes, 1..100000 (default {scenes})"
+    )
+    p.add_argument("--split", choices=SPLITS, default="test", help=split_help)
+    p.add_argument(
+        "--modes", nargs="+", choices=MODES, default=list(modes), help=f"modes (default {' '.join(modes)})"
+    )
+    p.add_argument(
+        "--operators",
+        nargs="+",
+        choices=EVAL_OPERATORS,
+        default=list(DEFAULT_EVAL_OPERATORS),
+        help=f"operator models (default {' '.join(DEFAULT_EVAL_OPERATORS)})",
+    )
+    if after_operators is not None:
+        after_operators(p)
+    p.add_argument("--objects", type=int_in(1, MAX_OBJECTS), default=8, help="objects per scene (default 8)")
+    p.add_argument(
+        "--timeout", type=TIMEOUT, default=20.0, help="seconds before a trial gives up (default 20)"
+    )
+    p.add_argument("--seed", type=int_in(0, 2**31 - 1), default=0, help="seeds the operators (default 0)")
+    _add_executor_options(p)
+    p.add_argument("--resume", action="store_true", help="continue the trials.csv in --out")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR", help=f"default {out}")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -546,12 +712,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--timeout", type=TIMEOUT, default=20.0, help="seconds before a trial gives up (default 20)"
     )
-    p.add_argument(
-        "--workers",
-        type=workers,
-        default=1,
-        help=f"parallel worker processes, 1..{max_workers()} (default 1)",
-    )
+    _add_executor_options(p)
     p.add_argument(
         "--bank",
         choices=BANKS,
@@ -566,56 +727,47 @@ def build_parser() -> argparse.ArgumentParser:
         "evaluate",
         help="the evaluation protocol: held-out scenes, every mode and operator model, strict metrics",
     )
-    p.add_argument("--scenes", type=int_in(1, 100_000), default=200, help="scenes, 1..100000 (default 200)")
-    p.add_argument(
-        "--split",
-        choices=SPLITS,
-        default="test",
-        help="test: held-out scenes, what results are claimed on (default); dev: for tuning",
+    _add_protocol_options(
+        p,
+        scenes=200,
+        modes=DEFAULT_EVAL_MODES,
+        split_help="test: held-out scenes, what results are claimed on (default); dev: for tuning",
+        out="out/evaluate",
+        after_operators=_add_ablation_options,
     )
-    p.add_argument(
-        "--modes",
-        nargs="+",
-        choices=MODES,
-        default=list(DEFAULT_EVAL_MODES),
-        help=f"modes (default {' '.join(DEFAULT_EVAL_MODES)})",
-    )
-    p.add_argument(
-        "--operators",
-        nargs="+",
-        choices=EVAL_OPERATORS,
-        default=list(DEFAULT_EVAL_OPERATORS),
-        help=f"operator models (default {' '.join(DEFAULT_EVAL_OPERATORS)})",
-    )
-    p.add_argument(
-        "--ablations",
-        nargs="*",
-        choices=ABLATION_NAMES,
-        default=[],
-        help="also run the ablation mode with: pull0 (no LQR pull), nohome (no homing), noguide (no "
-        "approach guide), verified "
-        "(an oracle bank of verified candidates)",
-    )
-    p.add_argument(
-        "--ablation-mode",
-        choices=[m for m in MODES if m != "manual"],
-        default="bayes",
-        help="the mode the ablations modify (default bayes)",
-    )
-    p.add_argument("--objects", type=int_in(1, MAX_OBJECTS), default=8, help="objects per scene (default 8)")
-    p.add_argument(
-        "--timeout", type=TIMEOUT, default=20.0, help="seconds before a trial gives up (default 20)"
-    )
-    p.add_argument("--seed", type=int_in(0, 2**31 - 1), default=0, help="seeds the operators (default 0)")
-    p.add_argument(
-        "--workers",
-        type=workers,
-        default=1,
-        help=f"parallel worker processes, 1..{max_workers()} (default 1)",
-    )
-    p.add_argument("--resume", action="store_true", help="continue the trials.csv in --out")
-    p.add_argument("--out", type=Path, default=None, metavar="DIR", help="default out/evaluate")
     p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser(
+        "sweep",
+        help="the evaluation at every point of a grid or random design of assistant and operator settings",
+        description="Parameters: "
+        + "; ".join(f"{k} ({v[4]}, default {v[0]:g})" for k, v in SWEEP_PARAMETERS.items()),
+    )
+    p.add_argument(
+        "--param",
+        action="append",
+        required=True,
+        metavar="NAME=VALUES",
+        help="a swept parameter: NAME=V1,V2,... (listed values) or NAME=LOW:HIGH (a range, with "
+        f"--samples); repeat for more. NAME is one of {', '.join(SWEEP_PARAMETERS)}",
+    )
+    p.add_argument(
+        "--samples",
+        type=int_in(1, 10_000),
+        default=None,
+        help="a random design (Latin hypercube) of this many points; without it, the full grid",
+    )
+    p.add_argument(
+        "--design-seed", type=int_in(0, 2**31 - 1), default=0, help="seeds the random design (default 0)"
+    )
+    _add_protocol_options(
+        p,
+        scenes=20,
+        modes=("bayes",),
+        split_help="test: held-out scenes, to report sensitivity (default); dev: to choose settings",
+        out="out/sweep",
+    )
+    p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser(
         "teleop",

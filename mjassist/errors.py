@@ -46,3 +46,8 @@ class OutputError(MjassistError):
 
 class StudyFileError(MjassistError, ValueError):
     """A study's files on disk (trials.csv, its config) are corrupt or belong to another study."""
+
+
+class ClusterError(MjassistError):
+    """A Dask cluster cannot be used: distributed is not installed, the scheduler cannot be
+    reached, or a task was lost with every worker it ran on."""

@@ -61,3 +61,16 @@ DEFAULT_EVAL_OPERATORS = ("participant", "planner", "emg")  # the structurally d
 DEFAULT_EVAL_MODES = ("manual", "paper", "greedy", "bayes", "blend", "hindsight")
 ABLATION_NAMES = ("pull0", "nohome", "noguide", "verified")
 MAX_OBJECTS = 12  # a 0.6 m wide floor takes about 12 props of up to 7 cm, counting stacks
+
+# What ``mjassist sweep`` varies: name -> (default, low, high, unit, meaning). The defaults are
+# the Assistant's and the drawn operators' own (a test holds them to it); low/high bound a value.
+SWEEP_PARAMETERS: dict[str, tuple[float, float, float, str, str]] = {
+    "pull": (1.0, 0.0, 100.0, "", "LQR pull strength (0: only theta and the fingers are automated)"),
+    "basin_m": (0.03, 1e-4, 1.0, "m", "width of the basin in which the pull acts"),
+    "decay_per_s": (1.0, 0.0, 100.0, "1/s", "the cost schedule's lambda: Q, R ~ exp(-lambda tau)"),
+    "cap": (0.99, 0.0, 1.0, "", "the belief cap of bayes and hindsight"),
+    "theta_rate_rad_s": (2.0, 1e-3, 100.0, "rad/s", "how fast the system turns the hand"),
+    "noise_scale": (1.0, 0.0, 10.0, "x", "operators' perception noise, times their drawn value"),
+    "delay_scale": (1.0, 0.0, 10.0, "x", "operators' perception delay, times their drawn value"),
+}
+SWEEP_DESIGNS = ("grid", "random")

@@ -7,13 +7,16 @@ reads installed package metadata only, so it costs nothing to call and imports n
 from __future__ import annotations
 
 import platform
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from importlib import metadata
 
 from mjassist._version import __version__
 
 # Distribution names whose versions move seeded results (physics, sampling, statistics).
 TRACKED = ("mujoco", "dm-control", "numpy", "scipy", "trimesh", "rerun-sdk")
+# Those a resumed run must match and a row of a study records (the platform string, a kernel
+# build, does not move seeded rows).
+RESULT_VERSIONS = ("mjassist", "mujoco", "dm-control", "numpy", "scipy", "python")
 
 
 def _installed(dist: str) -> str | None:
@@ -36,3 +39,9 @@ def versions() -> dict[str, str | None]:
 def differences(a: Mapping[str, object], b: Mapping[str, object]) -> dict[str, tuple[object, object]]:
     """The keys whose values differ between two ``versions()`` records: ``{key: (a, b)}``."""
     return {k: (a.get(k), b.get(k)) for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)}
+
+
+def row_versions(rows: Iterable[Mapping[str, object]]) -> list[str]:
+    """The distinct ``versions`` fields of a run's rows, sorted: one entry for a uniform run,
+    several for rows from a mixed cluster (rows without the field are skipped)."""
+    return sorted({str(r["versions"]) for r in rows if r.get("versions")})

@@ -149,3 +149,11 @@ def test_read_rows_checks_rows_against_the_config(reference, tmp_path) -> None:
     smaller = StudyConfig(participants=1, trials=1, modes=CONFIG.modes, operator="scripted", n_objects=4)
     with pytest.raises(StudyFileError, match="not a trial of this study"):
         read_rows(reference / "trials.csv", smaller)
+
+
+def test_a_worker_reading_another_scene_file_stops_the_study(tmp_path, user_scene_file) -> None:
+    """A cluster's worker reads ``study --scene`` at the same path: another file there is refused."""
+    from mjassist.experiment.study import _planned_scene
+
+    with pytest.raises(StudyFileError, match="SHA-256 differs"):
+        _planned_scene(str(user_scene_file), "0" * 64, 0, "generated")

@@ -6,7 +6,10 @@ Runs, each in a scratch folder so the printed paths read as a user's would:
   lines of docs/cli.md;
 - the default ``mjassist study --workers 2``: the README's headline table;
 - the benchmarks (``tools/bench_*.py``): the tables of docs/development.md (``--skip-bench``
-  leaves them as they are).
+  leaves them as they are);
+- with ``--evaluation``, the default evaluation (held-out scenes): the README's headline;
+- with ``--executors``, ``tools/bench_executors.py`` on the default evaluation (held-out scenes,
+  serial, a local pool and a Dask LocalCluster; about 45 min on 2 cores): docs/cluster.md.
 
 Writes ``docs/results.json`` (every figure, the versions, the machine) and rewrites the marked
 blocks (``<!-- regen:NAME -->`` ... ``<!-- /regen:NAME -->``) of README.md, docs/cli.md and
@@ -33,7 +36,12 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-FILES = (ROOT / "README.md", ROOT / "docs" / "cli.md", ROOT / "docs" / "development.md")
+FILES = (
+    ROOT / "README.md",
+    ROOT / "docs" / "cli.md",
+    ROOT / "docs" / "development.md",
+    ROOT / "docs" / "cluster.md",
+)
 
 
 def run(cmd: list[str], cwd: Path) -> str:
@@ -174,7 +182,37 @@ def blocks(results: dict) -> dict[str, str]:
         out["bench"] = bench_text(results["bench"], v, results["machine"])
     if "evaluation" in results:
         out["evaluation"] = evaluation_table(results["evaluation"])
+    if "executors" in results:
+        out["executors"] = executors_text(results["executors"], results["machine"])
     return out
+
+
+def executors_text(b: dict, where: str) -> str:
+    """The executor benchmark's table (tools/bench_executors.py)."""
+    split = "held-out test" if b["split"] == "test" else "development"
+    lines = [
+        f"One evaluation (`tools/bench_executors.py --split {b['split']} --scenes {b['scenes']}`: "
+        f"{b['trials']} trials on {b['scenes']} {split} scenes, every mode, the three operator models), "
+        f"run three ways in one process; {versions_line(b['versions'])}, distributed "
+        f"{b['versions'].get('distributed')}; {where}.",
+        "",
+        "| executor | wall time | trials/s | throughput vs serial | rows (SHA-256 of trials.csv) |",
+        "|---|---:|---:|---:|---|",
+    ]
+    for name, r in b["runs"].items():
+        lines.append(
+            f"| {name.replace('_x', ' ×')} | {r['wall_s']:.0f} s | {r['trials_per_s']:.2f} | "
+            f"{r['throughput_vs_serial']:.2f}× | `{r['sha256'][:16]}…` |"
+        )
+    dask = next(r for k, r in b["runs"].items() if k.startswith("dask"))
+    lines += [
+        "",
+        f"The Dask LocalCluster started in {dask['cluster_startup_s']:.1f} s and closed in "
+        f"{dask['cluster_teardown_s']:.1f} s; counting both, its throughput is "
+        f"{dask['throughput_vs_serial_with_startup']:.2f}× serial. "
+        + ("Every run wrote the same rows." if b["identical_rows"] else "**The runs wrote different rows.**"),
+    ]
+    return "\n".join(lines)
 
 
 def bench_text(b: dict, v: dict, where: str) -> str:
@@ -243,6 +281,11 @@ def main() -> int:
         action="store_true",
         help="also run the default evaluation (held-out scenes; about 20 min on 2 cores)",
     )
+    parser.add_argument(
+        "--executors",
+        action="store_true",
+        help="also benchmark the executors on the default evaluation (held-out; about 45 min)",
+    )
     args = parser.parse_args()
     if args.from_results:
         return write_blocks(json.loads((ROOT / "docs" / "results.json").read_text()), check=args.check)
@@ -276,12 +319,19 @@ def main() -> int:
                 "versions": results["versions"],
                 "machine": results["machine"],
             }
+        if args.executors:
+            results["executors"] = bench("bench_executors.py", "--split", "test", "--scenes", "200", cwd=cwd)
     if not args.check:
         previous = {}
         path = ROOT / "docs" / "results.json"
         if path.exists():
             previous = json.loads(path.read_text())
-        for key, kept in (("bench", args.skip_bench), ("evaluation", not args.evaluation)):
+        kept_keys = (
+            ("bench", args.skip_bench),
+            ("evaluation", not args.evaluation),
+            ("executors", not args.executors),
+        )
+        for key, kept in kept_keys:
             if kept and key in previous:
                 results.setdefault(key, previous[key])
         from mjassist.outputs import strict

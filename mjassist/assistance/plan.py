@@ -38,8 +38,11 @@ class AssistancePlan:
     rejections: tuple[Rejection, ...]
 
     def assistant(self, mode: Mode | str = Mode.GREEDY, **options: Any) -> Assistant:
-        """An ``Assistant`` on this plan (options as ``Assistant``)."""
-        return Assistant(self.bank, mode, gains=self.gains, **options)
+        """An ``Assistant`` on this plan (options as ``Assistant``); with a ``schedule`` other
+        than the plan's, its gains are solved for that schedule instead of shared."""
+        schedule = options.get("schedule")
+        gains = self.gains if schedule is None or schedule == self.gains.schedule else None
+        return Assistant(self.bank, mode, gains=gains, **options)
 
     @property
     def objects(self) -> list[int]:

@@ -40,6 +40,7 @@ import math
 from collections import deque
 from dataclasses import dataclass
 from enum import Enum
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -109,6 +110,9 @@ class EmgParams:
     - ``switch_s`` ~ U(0.3, 0.8) s: manual mode, a translate/rotate switch takes this long;
     - ``turn_tol_rad`` ~ U(2, 4) degrees: manual mode, it rotates until this aligned.
     """
+
+    NOISE_FIELDS: ClassVar[tuple[str, ...]] = ("noise_m", "angle_noise_rad")  # for ``operators.scaled``
+    DELAY_FIELDS: ClassVar[tuple[str, ...]] = ("delay_s",)
 
     delay_s: float
     noise_m: float

@@ -18,7 +18,7 @@ from mjassist.experiment.eval_report import number, stars
 from mjassist.experiment.eval_summary import FORMAT, POOLED, parse_rows, shown_groups
 from mjassist.outputs import atomic_path, check_out_dir
 
-__all__ = ["plot"]
+__all__ = ["caption", "panels", "plot", "save_figure"]
 
 
 def _versus(g: Mapping[str, Any], mode: str, baseline: str) -> dict[str, Any] | None:
@@ -28,7 +28,7 @@ def _versus(g: Mapping[str, Any], mode: str, baseline: str) -> dict[str, Any] | 
     return None
 
 
-def _save(fig: Any, out: Path, stem: str) -> list[Path]:
+def save_figure(fig: Any, out: Path, stem: str) -> list[Path]:
     paths = []
     for ext in ("pdf", "png"):
         path = out / f"{stem}.{ext}"
@@ -38,12 +38,12 @@ def _save(fig: Any, out: Path, stem: str) -> list[Path]:
     return paths
 
 
-def _caption(fig: Any, text: str) -> None:
+def caption(fig: Any, text: str) -> None:
     """``text`` as the figure's title, wrapped to its width (about 15 characters an inch at 8 pt)."""
     fig.suptitle(textwrap.fill(text, width=int(15 * fig.get_figwidth())), fontsize=8)
 
 
-def _panels(n: int, width: float, height: float) -> tuple[Any, list[Any]]:
+def panels(n: int, width: float, height: float) -> tuple[Any, list[Any]]:
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(max(width * n, 6.0), height), layout="constrained")
@@ -65,7 +65,7 @@ def _boxes(
     table: dict[str, np.ndarray], summary: Mapping[str, Any], out: Path, column: str, label: str
 ) -> list[Path]:
     groups, modes, baseline = shown_groups(summary), summary["modes"], summary["baseline"]
-    fig, axes = _panels(len(groups), 0.9 + 0.75 * len(modes), 3.6)
+    fig, axes = panels(len(groups), 0.9 + 0.75 * len(modes), 3.6)
     timeout = max(summary["timeout_s"], default=None)
     for ax, (name, g) in zip(axes, groups.items(), strict=True):
         mine = np.ones(len(table["mode"]), bool) if name == POOLED else table["operator"] == name
@@ -89,17 +89,17 @@ def _boxes(
         ax.tick_params(labelsize=7)
         ax.set_ylabel(label, fontsize=8)
     what = "failures at the timeout, dashed" if column == "time_to_success_s" else "trials that closed"
-    _caption(
+    caption(
         fig,
         f"{label} per mode ({what}); at the bottom the grasp success rate. Marks vs {baseline}, "
         "Holm-adjusted (* <.05 ** <.01 *** <.001; red: worse): top Wilcoxon on this metric, bottom McNemar",
     )
-    return _save(fig, out, column)
+    return save_figure(fig, out, column)
 
 
 def _survival(table: dict[str, np.ndarray], summary: Mapping[str, Any], out: Path) -> list[Path]:
     groups, modes = shown_groups(summary), summary["modes"]
-    fig, axes = _panels(len(groups), 3.4, 3.2)
+    fig, axes = panels(len(groups), 3.4, 3.2)
     colours = {m: f"C{i % 10}" for i, m in enumerate(modes)}
     times = table["time_to_success_s"]
     limit = table.get("timeout_s")
@@ -120,8 +120,8 @@ def _survival(table: dict[str, np.ndarray], summary: Mapping[str, Any], out: Pat
         ax.set_title("pooled" if name == POOLED else name, fontsize=9)
         ax.tick_params(labelsize=7)
         ax.legend(fontsize=7, frameon=False)
-    _caption(fig, "time to grasp success (Kaplan-Meier; failures censored at the timeout)")
-    return _save(fig, out, "survival")
+    caption(fig, "time to grasp success (Kaplan-Meier; failures censored at the timeout)")
+    return save_figure(fig, out, "survival")
 
 
 def plot(rows: Sequence[Mapping[str, object]], summary: Mapping[str, Any], out_dir: str | Path) -> list[Path]:

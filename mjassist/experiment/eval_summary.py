@@ -20,9 +20,9 @@ import numpy as np
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
 from mjassist.experiment import stats
 from mjassist.outputs import strict
-from mjassist.provenance import versions
+from mjassist.provenance import row_versions, versions
 
-__all__ = ["FORMAT", "POOLED", "parse_rows", "shown_groups", "summarize"]
+__all__ = ["FORMAT", "POOLED", "mode_stats", "parse_rows", "shown_groups", "summarize"]
 
 POOLED = "all"  # the group of every operator's rows
 FORMAT = "mjassist-evaluation-summary"
@@ -168,7 +168,7 @@ def _stat(
     return _f(how(v)) if len(v) else None
 
 
-def _mode_stats(table: Mapping[str, np.ndarray], idx: np.ndarray) -> dict[str, object]:
+def mode_stats(table: Mapping[str, np.ndarray], idx: np.ndarray) -> dict[str, object]:
     ok = idx[table["grasp_success"][idx]]
     closed = idx[table["closed"][idx]] if "closed" in table else idx
     return {
@@ -253,7 +253,7 @@ def _group(
     keys = _keys(table)
     modes = [m for m in _unique(table["mode"][rows]) if m != baseline]
     by_mode = {m: rows[table["mode"][rows] == m] for m in [baseline, *modes]}
-    summary_modes = {m: _mode_stats(table, idx) for m, idx in by_mode.items()}
+    summary_modes = {m: mode_stats(table, idx) for m, idx in by_mode.items()}
     best = _best_assisted(summary_modes, baseline)
     plan = [(m, baseline) for m in modes if len(by_mode[baseline])]
     if "paper" in modes and best is not None:
@@ -332,6 +332,7 @@ def summarize(
         "methods": METHODS,
         "groups": groups,
         "versions": versions(),
+        "row_versions": row_versions(rows),  # more than one: rows from a mixed cluster
     }
     return strict(summary)  # type: ignore[no-any-return]
 

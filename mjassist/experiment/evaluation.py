@@ -8,17 +8,15 @@ automated; ``bayes+nohome``: no homing before the close; ``bayes+noguide``: no a
 ``bayes+verified``: a bank of verified candidates only, an oracle). An operator's parameters and
 random stream are seeded by (seed, scene, operator), the same in every condition. Rows (``strict``
 metrics) are appended to ``trials.csv`` as each scene ends and fsynced; ``resume`` skips the trials
-already there; ``workers`` > 1 runs scenes in processes with identical rows. ``report`` files come
+already there; scenes run serially, in local processes or on Dask with identical rows. ``report`` files come
 from ``eval_report``.
 """
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import logging
-import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,14 +25,15 @@ import numpy as np
 
 from mjassist.errors import InvalidArgumentError, InvalidTypeError, StudyFileError
 from mjassist.experiment import results_file
+from mjassist.experiment.executors import Executor, worker_versions
 from mjassist.experiment.operators import (
     LaggyPilot,
     NoisyPilot,
     Operator,
     ParticipantParams,
     SimulatedParticipant,
+    scaled,
 )
-from mjassist.experiment.results_file import max_workers
 from mjassist.experiment.seeds import evaluation_seeds, parse_split
 from mjassist.experiment.setup import TrialSetup
 from mjassist.experiment.strict import StrictMetrics, strict_metrics
@@ -72,7 +71,11 @@ COLUMNS = [
     "candidates",
     *(f.name for f in dataclasses.fields(StrictMetrics)),
     "timeout_s",
+    "versions",  # the worker's result-moving versions: a mixed cluster shows here
 ]
+
+
+FILES = results_file.RunFiles(CONFIG_FILE, CONFIG_FORMAT, "evaluation", COLUMNS)
 
 
 @dataclass(frozen=True)
@@ -127,24 +130,36 @@ class EvaluationConfig:
         return d
 
 
-def make_eval_operator(name: str, scene: int, index: int, config: EvaluationConfig, manual: bool) -> Operator:
+def make_eval_operator(
+    name: str,
+    scene: int,
+    index: int,
+    config: EvaluationConfig,
+    manual: bool,
+    *,
+    noise: float = 1.0,
+    delay: float = 1.0,
+) -> Operator:
     """Operator model ``name`` for one trial of scene ``scene``: its parameters and random stream
-    seeded by (config.seed, scene, index of the model), the same in every condition."""
+    seeded by (config.seed, scene, index of the model), the same in every condition; its
+    perception noise and delay scaled by ``noise`` and ``delay`` (``operators.scaled``)."""
     params_rng = np.random.default_rng([config.seed, scene, index])
     rng = np.random.default_rng([config.seed, scene, index, 1])
     if name in ("participant", "noisy", "laggy"):
-        person = SimulatedParticipant(ParticipantParams.draw(params_rng), rng, manual=manual)
+        drawn = scaled(ParticipantParams.draw(params_rng), noise=noise, delay=delay)
+        person = SimulatedParticipant(drawn, rng, manual=manual)
         if name == "noisy":
             return NoisyPilot(person, rng)
         return LaggyPilot(person, rng) if name == "laggy" else person
     if name == "planner":
         from mjassist.experiment.planner_operator import PathPlanningOperator, PlannerParams
 
-        return PathPlanningOperator(PlannerParams.draw(params_rng), rng, manual=manual)
+        planner = scaled(PlannerParams.draw(params_rng), noise=noise, delay=delay)
+        return PathPlanningOperator(planner, rng, manual=manual)
     if name == "emg":
         from mjassist.experiment.emg_operator import EmgOperator, EmgParams
 
-        return EmgOperator(EmgParams.draw(params_rng), rng, manual=manual)
+        return EmgOperator(scaled(EmgParams.draw(params_rng), noise=noise, delay=delay), rng, manual=manual)
     raise InvalidArgumentError(f"unknown operator {name!r}; choose one of {list(EVAL_OPERATORS)}")
 
 
@@ -174,22 +189,34 @@ def _verified_setup(setup: TrialSetup) -> TrialSetup:
 
 
 def run_scene(
-    config: EvaluationConfig, scene: int, todo: Sequence[tuple[str, str]]
+    config: EvaluationConfig,
+    scene: int,
+    todo: Sequence[tuple[str, str]],
+    *,
+    setup: TrialSetup | None = None,
+    options: Mapping[str, Any] | None = None,
+    noise: float = 1.0,
+    delay: float = 1.0,
 ) -> list[dict[str, object]]:
-    """Rows of scene ``scene`` for the (operator, condition) pairs ``todo``, on one shared setup."""
+    """Rows of scene ``scene`` for the (operator, condition) pairs ``todo``, on one shared setup
+    (``setup`` if given: it must be ``TrialSetup.prepare`` of the scene's seed). A sweep adds
+    Assistant ``options`` to every condition's and scales the operators' ``noise`` and ``delay``."""
     seed = config.seeds[scene]
-    setup = TrialSetup.prepare(seed, config.n_objects)
+    if setup is None:
+        setup = TrialSetup.prepare(seed, config.n_objects)
     verified: TrialSetup | None = None
     rows = []
     for name, condition in todo:
-        mode, options, bank = _condition(config, condition)
+        mode, condition_options, bank = _condition(config, condition)
         trial_setup = setup
         if bank is Bank.VERIFIED:
             verified = verified if verified is not None else _verified_setup(setup)
             trial_setup = verified
         index = EVAL_OPERATORS.index(name)
-        operator = make_eval_operator(name, scene, index, config, manual=mode == Mode.MANUAL.value)
-        log_ = run_trial(trial_setup, mode, operator, timeout_s=config.timeout_s, **options)
+        manual = mode == Mode.MANUAL.value
+        operator = make_eval_operator(name, scene, index, config, manual, noise=noise, delay=delay)
+        assistant_options = {**(options or {}), **condition_options}
+        log_ = run_trial(trial_setup, mode, operator, timeout_s=config.timeout_s, **assistant_options)
         m = strict_metrics(log_)
         rows.append(
             {
@@ -203,6 +230,7 @@ def run_scene(
                 "candidates": len(trial_setup.plan.bank),
                 **m.as_dict(),
                 "timeout_s": config.timeout_s,
+                "versions": worker_versions(),
             }
         )
     return rows
@@ -215,35 +243,17 @@ def _scene_job(args: tuple[EvaluationConfig, int, tuple[tuple[str, str], ...]]) 
 def read_rows(path: Path, config: EvaluationConfig | None = None) -> list[dict[str, str]]:
     """The rows of an evaluation's trials.csv (none if it does not exist); a header or row that
     does not belong raises StudyFileError; an unterminated last line is ignored (``repair``)."""
-    if not path.is_file():
-        return []
-    lines = path.read_text().splitlines(keepends=True)
-    if lines and not lines[-1].endswith("\n"):
-        lines = lines[:-1]
-    records = list(csv.reader(lines))
-    if not records or records[0] != COLUMNS:
-        raise StudyFileError(f"{path} is not an evaluation's trials.csv (header differs); use another --out")
-    rows, seen = [], set()
-    conditions = set(config.conditions) if config is not None else None
-    for n, rec in enumerate(records[1:], start=2):
-        if len(rec) != len(COLUMNS):
-            raise StudyFileError(
-                f"{path} line {n} has {len(rec)} fields, not {len(COLUMNS)}; the file is corrupt"
-            )
-        row = dict(zip(COLUMNS, rec, strict=True))
-        key = (row["scene"], row["operator"], row["mode"])
-        if key in seen:
-            raise StudyFileError(f"{path} line {n}: trial {key} appears twice")
-        if config is not None and (
-            not row["scene"].isdigit()
-            or int(row["scene"]) >= config.scenes
-            or row["operator"] not in config.operators
-            or row["mode"] not in (conditions or ())
-        ):
-            raise StudyFileError(f"{path} line {n}: {key} is not a trial of this evaluation's config")
-        seen.add(key)
-        rows.append(row)
-    return rows
+    conditions = set(config.conditions) if config is not None else set()
+
+    def belongs(row: Mapping[str, str]) -> bool:
+        return config is None or (
+            row["scene"].isdigit()
+            and int(row["scene"]) < config.scenes
+            and row["operator"] in config.operators
+            and row["mode"] in conditions
+        )
+
+    return results_file.read_keyed_rows(path, COLUMNS, KEY_COLUMNS, belongs, "an evaluation's")
 
 
 def run_evaluation(
@@ -251,53 +261,40 @@ def run_evaluation(
     out: str | Path,
     *,
     workers: int = 1,
+    executor: Executor | None = None,
     resume: bool = False,
     progress: bool = True,
 ) -> dict[str, Any]:
     """Run (or continue) the evaluation into ``out``; returns the summary (``summary.json``),
-    with ``report.md`` and the plots beside it. ``out`` gets ``evaluation.json`` (config and
-    versions) before any trial runs; ``resume`` refuses other configs or versions."""
-    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= max_workers():
-        raise InvalidArgumentError(f"workers must be between 1 and {max_workers()}; got {workers!r}")
-    out = Path(out)
-    path = out / "trials.csv"
-    if path.exists() and not resume:
-        raise InvalidArgumentError(
-            f"{path} exists: pass resume=True (--resume) to continue it, or another --out"
-        )
-    if path.exists():
-        results_file.check_resume(out / CONFIG_FILE, CONFIG_FORMAT, config.as_dict(), "evaluation")
-        read_rows(path, config)
-        cut = results_file.repair(path)
-        if cut:
-            log.warning("%s: cut a partial last row (%d bytes) left by an interrupted run", path, cut)
-    else:
-        out.mkdir(parents=True, exist_ok=True)
-        from mjassist.outputs import write_json
+    with ``report.md`` and the plots beside it. Scenes run on ``executor`` (``executors``) or
+    else on ``workers`` local processes, with identical rows. ``out`` gets ``evaluation.json``
+    (config and versions) before any trial runs; ``resume`` refuses other configs or versions."""
 
-        write_json(out / CONFIG_FILE, results_file.config_record(CONFIG_FORMAT, config.as_dict()))
-    done = {(int(r["scene"]), r["operator"], r["mode"]) for r in read_rows(path, config)}
-    jobs = []
-    for k in range(config.scenes):
-        todo = tuple((o, c) for o in config.operators for c in config.conditions if (k, o, c) not in done)
-        if todo:
-            jobs.append((config, k, todo))
-    total = config.scenes * len(config.operators) * len(config.conditions)
-    finished, new_file = len(done), not path.exists()
-    with path.open("a", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=COLUMNS)
-        if new_file:
-            writer.writeheader()
-            results_file.sync(f)
-        for rows in results_file.pool_map(_scene_job, jobs, workers):
-            writer.writerows(rows)
-            results_file.sync(f)
-            finished += len(rows)
-            if progress:
-                results_file.progress(finished, total)
-    if progress:
-        sys.stderr.write("\n")
-    return write_outputs(read_rows(path, config), out)
+    def plan(
+        rows: list[dict[str, str]],
+    ) -> tuple[list[tuple[EvaluationConfig, int, tuple[tuple[str, str], ...]]], int]:
+        done = {(int(r["scene"]), r["operator"], r["mode"]) for r in rows}
+        jobs = []
+        for k in range(config.scenes):
+            todo = tuple((o, c) for o in config.operators for c in config.conditions if (k, o, c) not in done)
+            if todo:
+                jobs.append((config, k, todo))
+        return jobs, config.scenes * len(config.operators) * len(config.conditions)
+
+    out = Path(out)
+    rows = results_file.run_jobs(
+        out,
+        FILES,
+        config.as_dict(),
+        lambda path: read_rows(path, config),
+        plan,
+        _scene_job,
+        executor=executor,
+        workers=workers,
+        resume=resume,
+        progress=progress,
+    )
+    return write_outputs(rows, out)
 
 
 def write_outputs(rows: list[dict[str, str]], out: Path) -> dict[str, Any]:

@@ -17,9 +17,11 @@ probability 0.8), and ``GoalSwitchingOperator`` (changes target midway).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import deque
 from dataclasses import dataclass, field
+from typing import ClassVar, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -81,6 +83,22 @@ def as_generator(rng: object) -> np.random.Generator:
         raise InvalidTypeError(f"{want}; got {_brief(rng)}") from err
     except ValueError as err:
         raise InvalidArgumentError(f"{want}; got {_brief(rng)}") from err
+
+
+P = TypeVar("P")
+
+
+def scaled(params: P, *, noise: float = 1.0, delay: float = 1.0) -> P:
+    """An operator's ``params`` (a frozen dataclass naming its ``NOISE_FIELDS`` and
+    ``DELAY_FIELDS``) with its perception noise times ``noise`` and its delay times ``delay``
+    (both >= 0; the result is range-checked like a drawn one). Sweeps move operators this way."""
+    for name, v in (("noise", noise), ("delay", delay)):
+        _real(name, v, 0.0, 100.0)
+    if noise == 1.0 and delay == 1.0:
+        return params
+    changes = {f: getattr(params, f) * float(noise) for f in params.NOISE_FIELDS}  # type: ignore[attr-defined]
+    changes |= {f: getattr(params, f) * float(delay) for f in params.DELAY_FIELDS}  # type: ignore[attr-defined]
+    return dataclasses.replace(params, **changes)  # type: ignore[type-var]
 
 
 def check_ranges(params: object, ranges: tuple[tuple[str, float, float, bool, str], ...]) -> None:
@@ -248,6 +266,9 @@ class ParticipantParams:
     - ``stop_m`` ~ uniform(2, 4) mm: it judges itself on target within this;
     - ``turn_tol_rad`` ~ uniform(3, 6) degrees: manual mode, it turns until this aligned.
     """
+
+    NOISE_FIELDS: ClassVar[tuple[str, ...]] = ("noise_base_m", "noise_frac")  # for ``scaled``
+    DELAY_FIELDS: ClassVar[tuple[str, ...]] = ("reaction_s",)
 
     reaction_s: float
     dwell_s: float

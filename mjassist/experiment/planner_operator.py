@@ -30,6 +30,7 @@ import math
 from collections import deque
 from dataclasses import dataclass
 from enum import Enum
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -102,6 +103,9 @@ class PlannerParams:
     - ``turn_tol_rad`` ~ U(2, 4) degrees: manual mode, it turns until this aligned;
     - ``max_retries`` ~ uniform integer in {1, 2, 3}: retries before it gives up moving.
     """
+
+    NOISE_FIELDS: ClassVar[tuple[str, ...]] = ("noise_m", "angle_noise_rad")  # for ``operators.scaled``
+    DELAY_FIELDS: ClassVar[tuple[str, ...]] = ("delay_s",)
 
     delay_s: float
     noise_m: float

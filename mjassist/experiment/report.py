@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from mjassist.outputs import atomic_path, write_json
-from mjassist.provenance import versions
+from mjassist.provenance import row_versions, versions
 
 if TYPE_CHECKING:
     from mjassist.experiment.study import StudyConfig
@@ -50,6 +50,7 @@ def summarise(config: StudyConfig, rows: list[dict[str, str]]) -> dict[str, obje
     return {
         "config": config.as_dict(),
         "versions": versions(),
+        "row_versions": row_versions(rows),  # more than one: rows from a mixed cluster
         "modes": per_mode,
         "paired_tests": paired_tests(rows, config.modes),
     }

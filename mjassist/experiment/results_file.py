@@ -1,29 +1,27 @@
-"""What the study and the evaluation share on disk and in their workers: the configuration record
-written before any trial and checked on resume, fsynced rows, a partial last row cut back, the
-worker pool and the progress bar."""
+"""What the study, the evaluation and the sweep share on disk: the configuration record written
+before any trial and checked on resume, fsynced rows, a partial last row cut back, and the
+progress bar."""
 
 from __future__ import annotations
 
+import contextlib
+import csv
 import json
+import logging
 import os
 import sys
-from collections.abc import Callable, Iterable, Iterator, Mapping
-from multiprocessing import get_context
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any, TypeVar
+from typing import IO, TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from mjassist.experiment.executors import Executor
 
 from mjassist.errors import StudyFileError
-from mjassist.provenance import differences, versions
+from mjassist.provenance import RESULT_VERSIONS, differences, versions
 
-# Versions that move seeded rows; the platform string (kernel build) does not.
-RESULT_VERSIONS = ("mjassist", "mujoco", "dm-control", "numpy", "scipy", "python")
-
-Job = TypeVar("Job")
-
-
-def max_workers() -> int:
-    """The most worker processes a run takes: four per core."""
-    return 4 * (os.cpu_count() or 1)
+log = logging.getLogger(__name__)
 
 
 def config_record(kind: str, config: Mapping[str, object]) -> dict[str, object]:
@@ -89,20 +87,149 @@ def sync(f: IO[Any]) -> None:
     os.fsync(f.fileno())
 
 
-def pool_map(fn: Callable[[Job], Any], jobs: Iterable[Job], workers: int) -> Iterator[Any]:
-    """``fn`` over ``jobs`` in order, in ``workers`` forked processes (serially for one worker or
-    one job); fork: workers inherit the loaded libraries (no renderer is open in a run)."""
-    jobs = list(jobs)
-    if workers <= 1 or len(jobs) <= 1:
-        yield from map(fn, jobs)
-        return
-    with get_context("fork").Pool(workers) as pool:
-        yield from pool.imap(fn, jobs)
-
-
 def progress(done: int, total: int) -> None:
     """A progress bar of trials on stderr."""
     width = 30
     filled = int(width * done / max(1, total))
     sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} trials")
     sys.stderr.flush()
+
+
+def start_or_resume(
+    out: Path,
+    config_file: str,
+    kind: str,
+    config: Mapping[str, object],
+    noun: str,
+    read_rows: Callable[[Path], object],
+    resume: bool,
+) -> Path:
+    """The ``trials.csv`` of a run in ``out``: refused if it exists without ``resume``; on resume
+    the record ``config_file`` is checked (``check_resume``), the rows parsed (``read_rows``
+    raises on a corrupt file before anything is appended) and a partial last row cut; a new run
+    gets the record first."""
+    path = out / "trials.csv"
+    if path.exists() and not resume:
+        from mjassist.errors import InvalidArgumentError
+
+        raise InvalidArgumentError(
+            f"{path} exists: pass resume=True (--resume) to continue it, or another --out"
+        )
+    if path.exists():
+        check_resume(out / config_file, kind, config, noun)
+        read_rows(path)
+        cut = repair(path)
+        if cut:
+            log.warning("%s: cut a partial last row (%d bytes) left by an interrupted run", path, cut)
+    else:
+        from mjassist.outputs import write_json
+
+        out.mkdir(parents=True, exist_ok=True)
+        write_json(out / config_file, config_record(kind, config))
+    return path
+
+
+def append_rows(
+    path: Path,
+    columns: Sequence[str],
+    fn: Callable[[Any], list[dict[str, object]]],
+    jobs: Iterable[Any],
+    executor: Executor,
+    *,
+    finished: int,
+    total: int,
+    show_progress: bool,
+) -> None:
+    """Run ``fn`` over ``jobs`` on ``executor`` and append each job's rows to ``path`` (the header
+    first if the file is new), flushed and fsynced per job: an interrupted run keeps every
+    finished job, and the rows come in job order whatever ran them."""
+    new_file = not path.exists()
+    with path.open("a", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(columns))
+        if new_file:
+            writer.writeheader()
+            sync(f)
+        for rows in executor.map(fn, jobs):
+            writer.writerows(rows)
+            sync(f)
+            finished += len(rows)
+            if show_progress:
+                progress(finished, total)
+    if show_progress:
+        sys.stderr.write("\n")
+
+
+def read_keyed_rows(
+    path: Path,
+    columns: Sequence[str],
+    key_columns: Sequence[str],
+    belongs: Callable[[Mapping[str, str]], bool],
+    what: str,
+) -> list[dict[str, str]]:
+    """The rows of a trials.csv with header ``columns`` (none if the file does not exist). A file
+    of another header, a row of another width, a key (``key_columns``) seen twice or a row that
+    does not ``belong`` to the run raises StudyFileError naming the line; an unterminated last
+    line is ignored (``repair`` cuts it). ``what`` ("an evaluation's") names the file's kind."""
+    if not path.is_file():
+        return []
+    lines = path.read_text().splitlines(keepends=True)
+    if lines and not lines[-1].endswith("\n"):
+        lines = lines[:-1]
+    records = list(csv.reader(lines))
+    if not records or records[0] != list(columns):
+        raise StudyFileError(f"{path} is not {what} trials.csv (header differs); use another --out")
+    rows, seen = [], set()
+    for n, rec in enumerate(records[1:], start=2):
+        if len(rec) != len(columns):
+            raise StudyFileError(
+                f"{path} line {n} has {len(rec)} fields, not {len(columns)}; the file is corrupt"
+            )
+        row = dict(zip(columns, rec, strict=True))
+        key = tuple(row[k] for k in key_columns)
+        if key in seen:
+            raise StudyFileError(f"{path} line {n}: trial {key} appears twice")
+        if not belongs(row):
+            raise StudyFileError(f"{path} line {n}: {key} is not a trial of this run's config")
+        seen.add(key)
+        rows.append(row)
+    return rows
+
+
+@dataclass(frozen=True)
+class RunFiles:
+    """What one kind of run keeps in its ``--out``: the record ``config_file`` (of format
+    ``kind``), the header ``columns`` of its trials.csv; ``noun`` ("study") names it in messages."""
+
+    config_file: str
+    kind: str
+    noun: str
+    columns: Sequence[str]
+
+
+def run_jobs(
+    out: Path,
+    files: RunFiles,
+    record: Mapping[str, object],
+    read_rows: Callable[[Path], list[dict[str, str]]],
+    plan: Callable[[list[dict[str, str]]], tuple[list[Any], int]],
+    fn: Callable[[Any], list[dict[str, object]]],
+    *,
+    executor: Executor | None,
+    workers: int,
+    resume: bool,
+    progress: bool,
+) -> list[dict[str, str]]:
+    """Start (or, with ``resume``, continue) a run in ``out`` and return all its rows: the record
+    first (``start_or_resume``), then ``plan(rows done)`` gives (the jobs still to run, the total
+    of rows), and each job's rows from ``fn`` on ``executor`` (or ``workers`` local processes)
+    are appended in job order (``append_rows``)."""
+    from mjassist.experiment.executors import open_executor
+
+    with open_executor(workers) if executor is None else contextlib.nullcontext(executor) as ex:
+        path = start_or_resume(out, files.config_file, files.kind, record, files.noun, read_rows, resume)
+        done = read_rows(path)
+        jobs, total = plan(done)
+        append_rows(
+            path, files.columns, fn, jobs, ex, finished=len(done), total=total, show_progress=progress
+        )
+    return read_rows(path)

@@ -192,13 +192,25 @@ def median_difference_ci(
     if isinstance(n_resamples, bool) or not isinstance(n_resamples, int) or n_resamples < 100:
         raise InvalidArgumentError(f"n_resamples must be an integer >= 100; got {n_resamples!r}")
     d = _paired_differences(x, y)
-    if len(d) == 0:
-        return MedianDifferenceCI(0, math.nan, math.nan, math.nan, confidence_level, CI_METHOD)
-    median = float(np.median(d))
-    if np.all(d == d[0]):  # degenerate: every resample has the same median
-        return MedianDifferenceCI(len(d), median, median, median, confidence_level, CI_METHOD)
+    median, low, high = median_ci(d, rng, confidence_level=confidence_level, n_resamples=n_resamples)
+    return MedianDifferenceCI(len(d), median, low, high, confidence_level, CI_METHOD)
+
+
+def median_ci(
+    values: FloatArray, rng: np.random.Generator, *, confidence_level: float = 0.95, n_resamples: int = 9999
+) -> tuple[float, float, float]:
+    """(median, low, high): the median of the finite ``values`` (n,) and its percentile-bootstrap
+    interval (``scipy.stats.bootstrap``, resamples from ``rng``); NaNs with no value, all three
+    the common value when every value is equal (every resample has that median)."""
+    v = np.asarray(values, dtype=np.float64)
+    v = v[np.isfinite(v)]
+    if len(v) == 0:
+        return math.nan, math.nan, math.nan
+    median = float(np.median(v))
+    if np.all(v == v[0]):
+        return median, median, median
     res = stats.bootstrap(
-        (d,),
+        (v,),
         np.median,
         n_resamples=n_resamples,
         vectorized=True,
@@ -208,7 +220,7 @@ def median_difference_ci(
         rng=rng,
     )
     ci = res.confidence_interval
-    return MedianDifferenceCI(len(d), median, float(ci.low), float(ci.high), confidence_level, CI_METHOD)
+    return median, float(ci.low), float(ci.high)
 
 
 def holm(pvalues: Sequence[float] | np.ndarray) -> FloatArray:

@@ -13,7 +13,6 @@ import dataclasses
 import functools
 import hashlib
 import logging
-import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +21,7 @@ import numpy as np
 
 from mjassist.errors import InvalidArgumentError, InvalidTypeError, StudyFileError
 from mjassist.experiment import results_file
+from mjassist.experiment.executors import Executor, worker_versions
 from mjassist.experiment.metrics import metrics
 from mjassist.experiment.operators import (
     GoalSwitchingOperator,
@@ -32,7 +32,6 @@ from mjassist.experiment.operators import (
     ScriptedOperator,
     SimulatedParticipant,
 )
-from mjassist.experiment.results_file import max_workers
 from mjassist.experiment.seeds import DEV_EVALUATION_START
 from mjassist.experiment.setup import TrialSetup
 from mjassist.experiment.trial import run_trial
@@ -65,6 +64,7 @@ COLUMNS = [
     "intent_switches",
     "time_to_correct_intent_s",
     "correct_intent_fraction",
+    "versions",  # the worker's result-moving versions: a mixed cluster shows here
 ]
 
 
@@ -158,10 +158,15 @@ def make_operator(
 
 @functools.lru_cache(maxsize=2)
 def _planned_scene(path: str, sha256: str, seed: int, bank: str) -> TrialSetup:
-    """A user scene, sensed and planned once per process (the file's hash keys the cache)."""
+    """A user scene, sensed and planned once per process (the file's hash keys the cache and is
+    checked against the file this process reads)."""
     from mjassist.scene.scene import Scene
 
-    del sha256  # part of the cache key only: an edited file is planned again
+    if _sha256(Path(path)) != sha256:  # a worker elsewhere may see another file at this path
+        raise StudyFileError(
+            f"scene file {path} is not the study's (its SHA-256 differs from study.json's); give every "
+            "worker the same file at that path"
+        )
     return TrialSetup.prepare(seed, scene=Scene.from_mjcf(path), bank=bank)
 
 
@@ -195,6 +200,7 @@ def run_block(
                 "target_object": setup.target_object,
                 "intended": setup.intended,
                 **m.as_dict(),
+                "versions": worker_versions(),
             }
         )
     return rows
@@ -205,6 +211,9 @@ def _block(args: tuple[StudyConfig, int, int, tuple[str, ...]]) -> list[dict[str
 
 
 # -- the files on disk ------------------------------------------------------------------------
+
+
+FILES = results_file.RunFiles(CONFIG_FILE, CONFIG_FORMAT, "study", COLUMNS)
 
 
 def _check_row(path: Path, line_no: int, row: list[str], config: StudyConfig | None) -> None:
@@ -260,66 +269,46 @@ def read_rows(path: Path, config: StudyConfig | None = None) -> list[dict[str, s
     return rows
 
 
-def check_resume(config: StudyConfig, out: Path) -> None:
-    """Refuse to continue a study in ``out`` whose configuration or versions differ from these,
-    naming every differing field."""
-    results_file.check_resume(out / CONFIG_FILE, CONFIG_FORMAT, config.as_dict(), "study")
-
-
-def _write_config(config: StudyConfig, out: Path) -> None:
-    from mjassist.outputs import write_json
-
-    write_json(out / CONFIG_FILE, results_file.config_record(CONFIG_FORMAT, config.as_dict()))
-
-
 def run_study(
-    config: StudyConfig, out: str | Path, *, workers: int = 1, resume: bool = False, progress: bool = True
+    config: StudyConfig,
+    out: str | Path,
+    *,
+    workers: int = 1,
+    executor: Executor | None = None,
+    resume: bool = False,
+    progress: bool = True,
 ) -> dict[str, object]:
     """Run (or continue) the study into ``out``; returns the summary (also ``summary.json``).
 
-    ``out`` gets ``study.json`` (the config and versions) before any trial runs; ``resume``
-    refuses a study whose config or versions differ, cuts a partial last row and appends the
-    missing trials. Every block's rows are flushed and fsynced as they are written."""
-    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= max_workers():
-        raise InvalidArgumentError(f"workers must be between 1 and {max_workers()}; got {workers!r}")
+    Blocks run on ``executor`` (``executors``: serial, a process pool, Dask), or else on
+    ``workers`` local processes; the rows are the same whichever. ``out`` gets ``study.json``
+    (the config and versions) before any trial runs; ``resume`` refuses a study whose config or
+    versions differ, cuts a partial last row and appends the missing trials. Every block's rows
+    are flushed and fsynced as they are written."""
+
+    def plan(rows: list[dict[str, str]]) -> tuple[list[tuple[StudyConfig, int, int, tuple[str, ...]]], int]:
+        done = {(int(r["participant"]), int(r["trial"]), r["mode"]) for r in rows}
+        todo = []
+        for p in range(config.participants):
+            for i in range(config.trials):
+                missing = tuple(m for m in config.modes if (p, i, m) not in done)
+                if missing:
+                    todo.append((config, p, i, missing))
+        return todo, config.participants * config.trials * len(config.modes)
+
     out = Path(out)
-    path = out / "trials.csv"
-    if path.exists() and not resume:
-        raise InvalidArgumentError(
-            f"{path} exists: pass resume=True (--resume) to continue it, or another --out"
-        )
-    if path.exists():
-        check_resume(config, out)
-        read_rows(path, config)  # a corrupt file is refused before anything is appended
-        cut = results_file.repair(path)
-        if cut:
-            log.warning("%s: cut a partial last row (%d bytes) left by an interrupted run", path, cut)
-    else:
-        out.mkdir(parents=True, exist_ok=True)
-        _write_config(config, out)
-    done = {(int(r["participant"]), int(r["trial"]), r["mode"]) for r in read_rows(path, config)}
-    todo = []
-    for p in range(config.participants):
-        for i in range(config.trials):
-            missing = tuple(m for m in config.modes if (p, i, m) not in done)
-            if missing:
-                todo.append((config, p, i, missing))
-    total = config.participants * config.trials * len(config.modes)
-    finished = len(done)
-    new_file = not path.exists()
-    with path.open("a", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=COLUMNS)
-        if new_file:
-            writer.writeheader()
-            results_file.sync(f)
-        for rows in results_file.pool_map(_block, todo, workers):
-            writer.writerows(rows)
-            results_file.sync(f)  # an interrupted study keeps every finished block
-            finished += len(rows)
-            if progress:
-                results_file.progress(finished, total)
-    if progress:
-        sys.stderr.write("\n")
+    rows = results_file.run_jobs(
+        out,
+        FILES,
+        config.as_dict(),
+        lambda path: read_rows(path, config),
+        plan,
+        _block,
+        executor=executor,
+        workers=workers,
+        resume=resume,
+        progress=progress,
+    )
     from mjassist.experiment.report import write_report
 
-    return write_report(config, read_rows(path, config), out)
+    return write_report(config, rows, out)

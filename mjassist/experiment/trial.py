@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 import math
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -156,7 +157,7 @@ def run_trial(
     operator: Operator,
     *,
     timeout_s: float = DEFAULT_TIMEOUT_S,
-    **assistant_options: float,
+    **assistant_options: Any,
 ) -> TrialLog:
     """Run one trial; returns its log (``metrics(log)`` for the numbers)."""
     mode = Mode.parse(mode)
