@@ -1,12 +1,16 @@
 """Benchmark the executors on one evaluation: serial, a local pool of 2 processes and a Dask
 LocalCluster of 2 workers, in one run; throughput (trials/s) and its ratio to serial, the
-cluster's start-up and teardown, and the SHA-256 of each run's trials.csv (equal: same rows).
+cluster's start-up and teardown, and the SHA-256 of each executor's trials.csv (equal: same rows).
 
-Runs the default evaluation's conditions (every mode, the three operator models) on the first
-``--scenes`` scenes of ``--split`` (default: 20 development scenes; the default evaluation is 200
-held-out scenes: ``--split test --scenes 200``, about 45 min for the three runs). Prints JSON.
+The evaluation's scene jobs are run in chunks of ``--chunk`` scenes, every chunk by every
+executor, the order rotating from chunk to chunk: on a shared (virtual) machine whose speed drifts
+over an hour, each executor meets the same drift. Each executor appends its chunks to its own
+trials.csv exactly as ``run_evaluation`` does. Runs the default evaluation's conditions (every
+mode, the three operator models) on the first ``--scenes`` scenes of ``--split`` (default 20
+development scenes; the whole default evaluation is ``--split test --scenes 200``, about an hour
+on 2 cores). Prints JSON.
 
-    python tools/bench_executors.py [--scenes 20] [--split dev]
+    python tools/bench_executors.py [--scenes 20] [--split dev] [--chunk 10]
 """
 
 from __future__ import annotations
@@ -23,20 +27,20 @@ import shutil
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
-from mjassist.experiment.evaluation import EvaluationConfig, run_evaluation
+from mjassist.experiment import results_file
+from mjassist.experiment.evaluation import COLUMNS, EvaluationConfig, _scene_job
 from mjassist.experiment.executors import ClusterSpec, PoolExecutor, SerialExecutor, dask_executor
 from mjassist.provenance import versions
 
 
-def _run(config: EvaluationConfig, executor: object, root: Path, name: str) -> dict[str, object]:
-    out = root / name
+def _chunk(executor: object, jobs: list, path: Path) -> float:
     t0 = time.perf_counter()
-    run_evaluation(config, out, executor=executor, progress=False)  # type: ignore[arg-type]
-    wall = time.perf_counter() - t0
-    rows = (out / "trials.csv").read_bytes()
-    n = rows.count(b"\n") - 1
-    return {"wall_s": wall, "trials": n, "trials_per_s": n / wall, "sha256": hashlib.sha256(rows).hexdigest()}
+    results_file.append_rows(
+        path, COLUMNS, _scene_job, jobs, executor, finished=0, total=1, show_progress=False
+    )
+    return time.perf_counter() - t0
 
 
 def main() -> None:
@@ -44,6 +48,7 @@ def main() -> None:
     parser.add_argument("--scenes", type=int, default=20)
     parser.add_argument("--split", choices=("dev", "test"), default="dev")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--chunk", type=int, default=10, help="scenes per chunk (default 10)")
     args = parser.parse_args()
     config = EvaluationConfig(scenes=args.scenes, split=args.split)
     root = Path(tempfile.mkdtemp())
@@ -55,28 +60,46 @@ def main() -> None:
         "machine": platform.processor() or platform.machine(),
         "versions": versions(),
     }
+    jobs = [
+        (config, k, tuple((o, c) for o in config.operators for c in config.conditions))
+        for k in range(args.scenes)
+    ]
+    chunks = [jobs[i : i + args.chunk] for i in range(0, len(jobs), args.chunk)]
+    names = ["serial", f"pool_x{args.workers}", f"dask_x{args.workers}"]
+    wall = dict.fromkeys(names, 0.0)
     try:
-        runs = {"serial": _run(config, SerialExecutor(), root, "serial")}
-        runs[f"pool_x{args.workers}"] = _run(config, PoolExecutor(args.workers), root, "pool")
         t0 = time.perf_counter()
-        with dask_executor(ClusterSpec(n_local=args.workers)) as executor:
+        with dask_executor(ClusterSpec(n_local=args.workers)) as dask:
             startup = time.perf_counter() - t0
-            runs[f"dask_x{args.workers}"] = _run(config, executor, root, "dask")
+            executors = {names[0]: SerialExecutor(), names[1]: PoolExecutor(args.workers), names[2]: dask}
+            for c, chunk in enumerate(chunks):
+                for name in names[c % 3 :] + names[: c % 3]:  # rotate who goes first
+                    wall[name] += _chunk(executors[name], chunk, root / f"{name}.csv")
             t1 = time.perf_counter()
         teardown = time.perf_counter() - t1
-        runs[f"dask_x{args.workers}"] |= {"cluster_startup_s": startup, "cluster_teardown_s": teardown}
+        runs: dict[str, dict[str, Any]] = {}
+        for name in names:
+            rows = (root / f"{name}.csv").read_bytes()
+            n = rows.count(b"\n") - 1
+            runs[name] = {
+                "wall_s": wall[name],
+                "trials": n,
+                "trials_per_s": n / wall[name],
+                "sha256": hashlib.sha256(rows).hexdigest(),
+            }
+        runs[names[2]] |= {"cluster_startup_s": startup, "cluster_teardown_s": teardown}
         import distributed
 
         result["versions"] |= {"distributed": distributed.__version__}  # type: ignore[operator]
+        result["chunks"] = len(chunks)
     finally:
         shutil.rmtree(root)
-    serial = runs["serial"]["trials_per_s"]
+    serial = runs[names[0]]["trials_per_s"]
     for r in runs.values():
-        r["throughput_vs_serial"] = r["trials_per_s"] / serial  # type: ignore[operator]
-    dask = runs[f"dask_x{args.workers}"]
-    dask["throughput_vs_serial_with_startup"] = (
-        dask["trials"] / (dask["wall_s"] + dask["cluster_startup_s"] + dask["cluster_teardown_s"]) / serial  # type: ignore[operator]
-    )
+        r["throughput_vs_serial"] = r["trials_per_s"] / serial
+    on_dask = runs[names[2]]
+    spent = on_dask["wall_s"] + on_dask["cluster_startup_s"] + on_dask["cluster_teardown_s"]
+    on_dask["throughput_vs_serial_with_startup"] = on_dask["trials"] / spent / serial
     result["runs"] = runs
     result["identical_rows"] = len({r["sha256"] for r in runs.values()}) == 1
     print(json.dumps(result, indent=2))

@@ -8,8 +8,9 @@ Runs, each in a scratch folder so the printed paths read as a user's would:
 - the benchmarks (``tools/bench_*.py``): the tables of docs/development.md (``--skip-bench``
   leaves them as they are);
 - with ``--evaluation``, the default evaluation (held-out scenes): the README's headline;
-- with ``--executors``, ``tools/bench_executors.py`` on the default evaluation (held-out scenes,
-  serial, a local pool and a Dask LocalCluster; about 45 min on 2 cores): docs/cluster.md.
+- with ``--executors``, ``tools/bench_executors.py`` on the default evaluation's first 30
+  held-out scenes (serial, a local pool and a Dask LocalCluster, interleaved; about 10 min on 2
+  cores): docs/cluster.md.
 
 Writes ``docs/results.json`` (every figure, the versions, the machine) and rewrites the marked
 blocks (``<!-- regen:NAME -->`` ... ``<!-- /regen:NAME -->``) of README.md, docs/cli.md and
@@ -193,7 +194,8 @@ def executors_text(b: dict, where: str) -> str:
     lines = [
         f"One evaluation (`tools/bench_executors.py --split {b['split']} --scenes {b['scenes']}`: "
         f"{b['trials']} trials on {b['scenes']} {split} scenes, every mode, the three operator models), "
-        f"run three ways in one process; {versions_line(b['versions'])}, distributed "
+        f"run three ways in one process, in {b.get('chunks', 1)} chunks of scenes that every executor "
+        f"runs in turn (the order rotating); {versions_line(b['versions'])}, distributed "
         f"{b['versions'].get('distributed')}; {where}.",
         "",
         "| executor | wall time | trials/s | throughput vs serial | rows (SHA-256 of trials.csv) |",
@@ -284,7 +286,7 @@ def main() -> int:
     parser.add_argument(
         "--executors",
         action="store_true",
-        help="also benchmark the executors on the default evaluation (held-out; about 45 min)",
+        help="also benchmark the executors on 30 held-out scenes of the default evaluation (about 10 min)",
     )
     args = parser.parse_args()
     if args.from_results:
@@ -320,7 +322,7 @@ def main() -> int:
                 "machine": results["machine"],
             }
         if args.executors:
-            results["executors"] = bench("bench_executors.py", "--split", "test", "--scenes", "200", cwd=cwd)
+            results["executors"] = bench("bench_executors.py", "--split", "test", "--scenes", "30", cwd=cwd)
     if not args.check:
         previous = {}
         path = ROOT / "docs" / "results.json"
