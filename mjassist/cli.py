@@ -19,6 +19,7 @@ from typing import Any
 
 from mjassist._version import __version__
 from mjassist.errors import MjassistError
+from mjassist.experiment.executors import max_workers
 from mjassist.names import (
     ABLATION_NAMES,
     BANKS,
@@ -105,10 +106,6 @@ def float_in(lo: float, hi: float, *, unit: str = "") -> Callable[[str], float]:
 
     parse.__name__ = "number"
     return parse
-
-
-def max_workers() -> int:
-    return 4 * (os.cpu_count() or 1)
 
 
 def workers(text: str) -> int:

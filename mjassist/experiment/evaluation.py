@@ -15,7 +15,6 @@ from ``eval_report``.
 from __future__ import annotations
 
 import dataclasses
-import logging
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,8 +47,6 @@ from mjassist.names import (
     Bank,
     Mode,
 )
-
-log = logging.getLogger(__name__)
 
 CONFIG_FILE = "evaluation.json"
 CONFIG_FORMAT = "mjassist-evaluation"

@@ -12,7 +12,6 @@ import csv
 import dataclasses
 import functools
 import hashlib
-import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,8 +35,6 @@ from mjassist.experiment.seeds import DEV_EVALUATION_START
 from mjassist.experiment.setup import TrialSetup
 from mjassist.experiment.trial import run_trial
 from mjassist.names import DEFAULT_MODES, MAX_OBJECTS, MODES, OPERATORS, Bank, Mode, parse_bank
-
-log = logging.getLogger(__name__)
 
 __all__ = ["COLUMNS", "DEFAULT_MODES", "OPERATORS", "StudyConfig", "read_rows", "run_block", "run_study"]
 
