@@ -11,15 +11,16 @@ import numpy as np
 import pytest
 
 from mjassist.geometry import plane, se2
-from mjassist.geometry.space import SE2, PoseSpace
+from mjassist.geometry.space import SE2, SE3, PoseSpace
 
-SPACES = [SE2]
+SPACES = [SE2, SE3]
 
 
 def random_poses(space: PoseSpace, rng: np.random.Generator, n: int) -> np.ndarray:
     if space.dim == 3:
         return np.column_stack([rng.uniform(-0.5, 0.5, (n, 2)), rng.uniform(-math.pi, math.pi, n)])
-    raise NotImplementedError(space.name)
+    q = rng.normal(size=(n, 4))
+    return np.column_stack([rng.uniform(-0.5, 0.5, (n, 3)), q / np.linalg.norm(q, axis=1, keepdims=True)])
 
 
 def assert_same_pose(space: PoseSpace, a: np.ndarray, b: np.ndarray) -> None:
