@@ -10,6 +10,8 @@ from mjassist.errors import InvalidArgumentError
 # One folder per model, as mujoco_menagerie does: the robot's MJCF and a scene that includes it.
 PLANAR_GRIPPER = "planar_gripper/gripper.xml"
 PLANAR_SCENE = "planar_gripper/scene.xml"
+SPATIAL_GRIPPER = "spatial_gripper/gripper.xml"
+SPATIAL_SCENE = "spatial_gripper/scene.xml"
 
 
 def models_dir() -> Path:
