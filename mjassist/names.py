@@ -50,6 +50,24 @@ def parse_bank(value: object) -> Bank:
         ) from None
 
 
+class World(StrEnum):
+    """Which world a scene lives in: the paper's x-z plane, or SE(3) over a table."""
+
+    PLANAR = "planar"
+    SPATIAL = "spatial"
+
+    @classmethod
+    def parse(cls, value: object) -> World:
+        """``value`` as a World; an unknown one raises InvalidArgumentError listing the valid."""
+        try:
+            return cls(value)  # type: ignore[arg-type]  # any value: a bad one is the error below
+        except ValueError:
+            raise InvalidArgumentError(
+                f"unknown world {value!r:.80}; choose one of {[w.value for w in cls]}"
+            ) from None
+
+
+WORLDS = tuple(w.value for w in World)
 MODES = tuple(m.value for m in Mode)
 OPERATORS = ("participant", "scripted", "noisy", "laggy", "switching")
 DEFAULT_MODES = ("manual", "paper", "bayes")  # bayes: the best assisted mode in the study

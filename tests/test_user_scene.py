@@ -271,5 +271,5 @@ def test_generated_scenes_keep_the_generic_advice_and_name_the_fastest_body() ->
     data.qpos[scene.model.jnt_qposadr[scene.model.joint("object_0_z").id]] += 0.1  # lift one prop
     mujoco.mj_forward(scene.model, data)
     with pytest.raises(NotSettledError, match=r"fastest: body 'object_0'.*use fewer objects") as info:
-        settle(scene.model, data, scene.gripper, [o.body_id for o in scene.objects], max_time_s=0.1)
+        settle(scene.model, data, [o.body_id for o in scene.objects], max_time_s=0.1)
     assert isinstance(info.value, mja.SceneError) and info.value.body_id == scene.objects[0].body_id

@@ -15,10 +15,10 @@ import mujoco
 import numpy as np
 
 from mjassist.errors import SceneFileError
-from mjassist.hands.gripper import GripperIndex
 from mjassist.scene.physics import NotSettledError
 
 USER_PREFIX = "user/"
+SUPPORT_GEOMS = ("floor", "table")  # what objects rest on, in the planar and spatial worlds
 MAX_PENETRATION_M = 1e-3  # the deepest an object may sink into another, the gripper or the floor
 _FINITE_RULE = "every number in a scene file must be finite"
 _WORLD = "worldbody"
@@ -194,47 +194,60 @@ def _model_field(model: mujoco.MjModel, attr: str, row: int, field: str) -> str:
 # -- overlaps and settling -------------------------------------------------------------------
 
 
-def _contact_label(model: mujoco.MjModel, data: mujoco.MjData, gripper: GripperIndex, geom: int) -> str:
+def _contact_label(
+    model: mujoco.MjModel, gripper_bodies: frozenset[int], gripper_home: str, geom: int
+) -> str:
     body = int(model.geom_bodyid[geom])
     if body == 0:
-        return "the floor" if model.geom(geom).name == "floor" else f"the worldbody's geom {geom}"
-    if body in gripper.body_ids:
-        x, z, _ = gripper.tcp_pose(data)
-        return (
-            f"the gripper's body {model.body(body).name!r} at its home pose "
-            f"(TCP at x = {x:.2f}, z = {z:.2f} m, open)"
-        )
+        name = model.geom(geom).name
+        return f"the {name}" if name in SUPPORT_GEOMS else f"the worldbody's geom {geom}"
+    if body in gripper_bodies:
+        return f"the gripper's body {model.body(body).name!r} at its home pose ({gripper_home})"
     return _body_label(model, int(model.body_rootid[body]))
+
+
+def deepest_contact(
+    model: mujoco.MjModel, data: mujoco.MjData, object_bodies: list[int], *, with_world: bool = True
+) -> tuple[float, tuple[int, int] | None]:
+    """The deepest penetration (m, >= 0) among contacts of ``data``'s last ``mj_forward`` that
+    involve an object (a root body in ``object_bodies``), and its geom pair (the object's geom
+    first), or (0, None). ``with_world=False`` skips contacts with the worldbody's geoms (the
+    floor or table, which settling lifts objects out of)."""
+    objects = set(object_bodies)
+    worst, pair = 0.0, None
+    for c in data.contact[: data.ncon]:
+        geoms = [int(c.geom1), int(c.geom2)]
+        roots = [int(model.body_rootid[model.geom_bodyid[g]]) for g in geoms]
+        if not any(r in objects for r in roots) or (not with_world and 0 in roots):
+            continue
+        if -c.dist > worst:
+            worst = -float(c.dist)
+            pair = (geoms[0], geoms[1]) if roots[0] in objects else (geoms[1], geoms[0])
+    return worst, pair
 
 
 def check_overlaps(
     model: mujoco.MjModel,
     data: mujoco.MjData,
     names: list[str],
-    gripper: GripperIndex,
+    gripper_bodies: frozenset[int],
+    gripper_home: str,
     path: Path,
     *,
     settled: bool,
 ) -> None:
     """Raise SceneFileError, naming both bodies and the depth, if an object sinks deeper than
-    MAX_PENETRATION_M into another object or the gripper, or (once ``settled``) the floor.
+    MAX_PENETRATION_M into another object or the gripper (its bodies ``gripper_bodies``, its home
+    pose described by ``gripper_home``), or (once ``settled``) the floor or table.
 
     Reads the contacts of ``data``'s last ``mj_forward``: before settling, the file's poses with
     the gripper at its home pose; after, the settled state.
     """
     objects = [model.body(n).id for n in names]
-    worst, pair = MAX_PENETRATION_M, None
-    for c in data.contact[: data.ncon]:
-        geoms = [int(c.geom1), int(c.geom2)]
-        roots = [int(model.body_rootid[model.geom_bodyid[g]]) for g in geoms]
-        if not any(r in objects for r in roots) or (not settled and 0 in roots):
-            continue
-        if -c.dist > worst:
-            worst = -float(c.dist)
-            pair = geoms if roots[0] in objects else geoms[::-1]  # the object first
-    if pair is None:
+    worst, pair = deepest_contact(model, data, objects, with_world=settled)
+    if pair is None or worst <= MAX_PENETRATION_M:
         return
-    a, b = (_contact_label(model, data, gripper, g) for g in pair)
+    a, b = (_contact_label(model, gripper_bodies, gripper_home, g) for g in pair)
     overlap = (
         f"{a} and {b} overlap by {worst * 1e3:.1f} mm (at most {MAX_PENETRATION_M * 1e3:g} mm is allowed)"
     )
@@ -246,8 +259,8 @@ def check_overlaps(
     raise SceneFileError(f"{path}: in the file's poses, {overlap}; move them apart")
 
 
-def _collides_with_floor(model: mujoco.MjModel, body: int) -> bool:
-    floor = model.geom("floor").id
+def _collides_with(model: mujoco.MjModel, body: int, support: str) -> bool:
+    floor = model.geom(support).id
     geoms = np.flatnonzero(model.body_rootid[model.geom_bodyid] == model.body_rootid[body])
     return bool(
         np.any(model.geom_contype[geoms] & model.geom_conaffinity[floor])
@@ -256,26 +269,37 @@ def _collides_with_floor(model: mujoco.MjModel, body: int) -> bool:
 
 
 def not_settled_message(
-    model: mujoco.MjModel, err: NotSettledError, names: list[str], path: Path, max_time_s: float
+    model: mujoco.MjModel,
+    err: NotSettledError,
+    names: list[str],
+    path: Path,
+    max_time_s: float,
+    *,
+    support: str = "floor",
+    axes: str = "xz",
 ) -> str:
     """Advice that fits a user's scene whose objects did not come to rest: it names the
-    fastest-moving body, where it is and what to check about it."""
+    fastest-moving body, where it is (its world ``axes``) and what to check about it.
+    ``support``: the geom the objects rest on (its top at z = 0)."""
     body = _body_label(model, err.body_id)
-    x, _, z = err.xpos
-    at = f"{err.speed:.1e} m/s or rad/s at x = {x:.3f}, z = {z:.3f} m"
+    z = float(err.xpos[2])
+    where = ", ".join(f"{a} = {err.xpos['xyz'.index(a)]:.3f}" for a in axes)
+    at = f"{err.speed:.1e} m/s or rad/s at {where} m"
     subject = body if len(names) == 1 else f"the objects (fastest: {body})"
     if err.restarted:
         what = f"{subject} looked at rest but moved again once restarted from rest ({at})"
     else:
         what = f"{subject} did not come to rest within {max_time_s:g} s of simulated time (still {at})"
-    if z < 0.0 and not _collides_with_floor(model, err.body_id):
-        advice = "it fell through the floor: none of its geoms collides (give one contype and conaffinity 1)"
+    if z < 0.0 and not _collides_with(model, err.body_id, support):
+        advice = (
+            f"it fell through the {support}: none of its geoms collides (give one contype and conaffinity 1)"
+        )
     elif z < 0.0:
         mass = model.body_subtreemass[model.body_rootid[err.body_id]]
-        advice = f"it sank through the floor: check its mass ({mass:.3g} kg), density and inertia"
+        advice = f"it sank through the {support}: check its mass ({mass:.3g} kg), density and inertia"
     else:
         advice = (
-            "check its pose and what supports it (rest it on a flat face, on the floor or on another "
+            f"check its pose and what supports it (rest it on a flat face, on the {support} or on another "
             "object, not balanced on an edge, a corner or a curved face)"
         )
         if len(names) > 1:

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import logging
+
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
 from mjassist.errors import SceneError, SimulationError
-from mjassist.hands.gripper import GripperIndex
+
+log = logging.getLogger(__name__)
 
 SETTLE_VEL_TOL = 5e-4  # m/s or rad/s: "at rest" for every prop dof
 SETTLE_MIN_TIME_S = 0.5
@@ -86,12 +89,12 @@ def _not_settled(
 def settle(
     model: mujoco.MjModel,
     data: mujoco.MjData,
-    gripper: GripperIndex,
     body_ids: list[int],
     *,
     max_time_s: float = 10.0,
 ) -> float:
-    """Step until the bodies' dofs are at rest; the gripper holds its controls. Returns time (s).
+    """Step until the bodies' dofs are at rest; the gripper (and any mocap
+    target) holds its controls. Returns time (s).
 
     At rest means |qvel| < SETTLE_VEL_TOL on every dof for SETTLE_QUIET_CHECKS checks in a row.
     Velocities are zeroed at the end so the settled state is exactly at rest. Raises
@@ -144,3 +147,35 @@ def check_rest_from_restart(
                 float(probe.time),
                 restarted=True,
             )
+
+
+def settle_into_home_key(
+    model: mujoco.MjModel,
+    spec: mujoco.MjSpec,
+    data: mujoco.MjData,
+    names: list[str],
+    source: str,
+    max_time_s: float,
+) -> tuple[float, list[int], NDArray[np.int64]]:
+    """Settle the object bodies ``names`` (``settle``, then ``check_rest_from_restart``), write
+    the settled state (with any mocap target's) into the spec's first key (``home``, added if
+    missing) and map geoms to objects. Returns (settle time s, object body ids, (ngeom,) object
+    id per geom, -1 for none): the part of building a scene both worlds share."""
+    body_ids = [model.body(n).id for n in names]
+    t = settle(model, data, body_ids, max_time_s=max_time_s)
+    check_rest_from_restart(model, data, body_ids)
+    log.info("scene %s settled after %.2f s of simulated time", source, t)
+    data.time = 0.0
+    key = spec.keys[0] if spec.keys else spec.add_key(name="home")
+    key.qpos = data.qpos.tolist()
+    key.qvel = data.qvel.tolist()
+    key.ctrl = data.ctrl.tolist()
+    if model.nmocap:
+        key.mpos = data.mocap_pos.ravel().tolist()
+        key.mquat = data.mocap_quat.ravel().tolist()
+    # Objects are top-level bodies, so a geom belongs to the object that is its body's root.
+    geom_object = np.full(model.ngeom, -1, dtype=np.int64)
+    geom_root = model.body_rootid[model.geom_bodyid]
+    for i, b in enumerate(body_ids):
+        geom_object[geom_root == b] = i
+    return t, body_ids, geom_object

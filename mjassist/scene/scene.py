@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import logging
 import numbers
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import ClassVar, TypeVar
 
 import mujoco
 import numpy as np
@@ -25,7 +27,7 @@ from mjassist.scene.checks import check_finite_model, check_overlaps, not_settle
 from mjassist.scene.clutter import Placer, place_props
 from mjassist.scene.objects import ObjectInfo, PropSpec, add_prop, sample_prop
 from mjassist.scene.outline import object_infos
-from mjassist.scene.physics import NotSettledError, check_rest_from_restart, settle
+from mjassist.scene.physics import NotSettledError, settle_into_home_key
 from mjassist.scene.user_scene import check_in_plane, load_user_objects, one_line
 
 log = logging.getLogger(__name__)
@@ -45,7 +47,7 @@ def base_spec(path: str | Path | None = None) -> mujoco.MjSpec:
     return mujoco.MjSpec.from_file(str(file))
 
 
-def _check_seed(seed: object) -> int:
+def check_seed(seed: object) -> int:
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
         raise InvalidTypeError(f"seed must be an integer; got {seed!r} of type {type(seed).__name__}")
     if int(seed) < 0:
@@ -53,12 +55,35 @@ def _check_seed(seed: object) -> int:
     return int(seed)
 
 
-def _check_count(n_objects: object) -> int:
+def check_count(n_objects: object) -> int:
     if isinstance(n_objects, bool) or not isinstance(n_objects, numbers.Integral):
         raise InvalidTypeError(f"n_objects must be an integer; got {n_objects!r}")
     if not 1 <= int(n_objects) <= MAX_OBJECTS:
         raise InvalidArgumentError(f"n_objects must be between 1 and {MAX_OBJECTS}; got {n_objects}")
     return int(n_objects)
+
+
+T = TypeVar("T")
+
+
+def first_settled_draw(seed: int, n_objects: int, draw: Callable[[np.random.Generator], T]) -> T:
+    """``draw(rng)`` with the seed's generator until one draw succeeds (either world's clutter).
+
+    Rejection sampling: a draw whose props do not come to rest (a disc perched on a disc, a prop
+    creeping down a slope), leave the workspace or interpenetrate raises SceneError and is
+    replaced by the next draw of the same generator, so the result still depends on the seed
+    alone. SceneError after ``GENERATE_ATTEMPTS`` draws."""
+    rng = np.random.default_rng(seed)
+    for attempt in range(1, GENERATE_ATTEMPTS + 1):
+        try:
+            return draw(rng)
+        except SceneError as err:
+            log.debug("seed %d attempt %d rejected: %s", seed, attempt, err)
+            last = err
+    raise SceneError(
+        f"seed {seed}: no arrangement of {n_objects} objects came to rest in {GENERATE_ATTEMPTS} "
+        f"draws (last: {last}); use fewer objects"
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,6 +95,8 @@ class Scene:
     copy it before changing it. ``hand`` describes the model's gripper (dimensions, actuators);
     every stage that needs the gripper's size reads it from here.
     """
+
+    world: ClassVar[str] = "planar"
 
     model: mujoco.MjModel
     spec: mujoco.MjSpec
@@ -97,21 +124,11 @@ class Scene:
 
         ``base_scene``: an MJCF file to build on instead of the shipped ``scene.xml`` (see
         ``base_spec``)."""
-        seed = _check_seed(seed)
-        n_objects = _check_count(n_objects)
-        rng = np.random.default_rng(seed)
-        # Rejection sampling: a draw whose props do not come to rest (a disc perched on a disc,
-        # a prop creeping down a slope) is replaced by the next draw of the same generator,
-        # so the result still depends on the seed alone.
-        for attempt in range(1, GENERATE_ATTEMPTS + 1):
-            try:
-                return cls._generate_once(rng, seed, n_objects, max_settle_time_s, base_scene)
-            except SceneError as err:
-                log.debug("seed %d attempt %d rejected: %s", seed, attempt, err)
-                last = err
-        raise SceneError(
-            f"seed {seed}: no arrangement of {n_objects} objects came to rest in {GENERATE_ATTEMPTS} "
-            f"draws (last: {last}); use fewer objects"
+        seed, n_objects = check_seed(seed), check_count(n_objects)
+        return first_settled_draw(
+            seed,
+            n_objects,
+            lambda rng: cls._generate_once(rng, seed, n_objects, max_settle_time_s, base_scene),
         )
 
     @classmethod
@@ -185,12 +202,14 @@ class Scene:
         data = mujoco.MjData(model)
         _reset_home(model, data)
         gripper = GripperIndex.from_model(model)
-        check_overlaps(model, data, names, gripper, path, settled=False)
+        home = _home_label(gripper, data)
+        check_overlaps(model, data, names, frozenset(gripper.body_ids.tolist()), home, path, settled=False)
         try:
             scene = cls._finish(model, spec, data, names, None, str(path), max_settle_time_s)
         except NotSettledError as err:
             raise SceneFileError(not_settled_message(model, err, names, path, max_settle_time_s)) from err
-        check_overlaps(model, scene.new_data(), names, gripper, path, settled=True)
+        bodies = frozenset(gripper.body_ids.tolist())
+        check_overlaps(model, scene.new_data(), names, bodies, home, path, settled=True)
         return scene
 
     @classmethod
@@ -205,20 +224,7 @@ class Scene:
         max_settle_time_s: float,
     ) -> Scene:
         gripper, hand = GripperIndex.from_model(model), Hand.from_model(model)
-        body_ids = [model.body(n).id for n in names]
-        t = settle(model, data, gripper, body_ids, max_time_s=max_settle_time_s)
-        check_rest_from_restart(model, data, body_ids)
-        log.info("scene %s settled after %.2f s of simulated time", source, t)
-        data.time = 0.0
-        key = spec.keys[0] if spec.keys else spec.add_key(name="home")
-        key.qpos = data.qpos.tolist()
-        key.qvel = data.qvel.tolist()
-        key.ctrl = data.ctrl.tolist()
-        # Objects are top-level bodies, so a geom belongs to the object that is its body's root.
-        geom_object = np.full(model.ngeom, -1, dtype=np.int64)
-        geom_root = model.body_rootid[model.geom_bodyid]
-        for i, b in enumerate(body_ids):
-            geom_object[geom_root == b] = i
+        t, body_ids, geom_object = settle_into_home_key(model, spec, data, names, source, max_settle_time_s)
         objects = object_infos(model, data, names, body_ids, geom_object)
         return cls(
             model=model,
@@ -274,6 +280,11 @@ def _build(
     for i in range(len(props)):
         data.qpos[qpos_adr[i]] = [PARK_X_M + 0.5 * i, 1.0, 0.0]
     return spec, model, data, names, Placer(model, data, qpos_adr, geoms, model.geom("floor").id)
+
+
+def _home_label(gripper: GripperIndex, data: mujoco.MjData) -> str:
+    x, z, _ = gripper.tcp_pose(data)
+    return f"TCP at x = {x:.2f}, z = {z:.2f} m, open"
 
 
 def _reset_home(model: mujoco.MjModel, data: mujoco.MjData) -> None:

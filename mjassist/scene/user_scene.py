@@ -14,6 +14,7 @@ field or the other body; the checks beyond the planar contract are in ``scene_ch
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import mujoco
@@ -73,10 +74,20 @@ def _check_planar(body: mujoco.MjsBody, path: Path, label: str) -> None:
 # -- every number finite -----------------------------------------------------------------
 
 
-def load_user_objects(path: Path, scene: mujoco.MjSpec) -> tuple[mujoco.MjSpec, list[str]]:
-    """Attach the objects of the MJCF at ``path`` to ``scene``; returns it and the body names."""
+def load_user_objects(
+    path: Path,
+    scene: mujoco.MjSpec,
+    *,
+    check_body: Callable[[mujoco.MjsBody, Path, str], None] | None = None,
+    kind: str = "planar",
+) -> tuple[mujoco.MjSpec, list[str]]:
+    """Attach the objects of the MJCF at ``path`` to ``scene``; returns it and the body names.
+
+    ``check_body(body, path, label)`` raises SceneFileError for a top-level body that breaks the
+    world's rule (default the planar one); ``kind`` names the objects in the missing-file message."""
+    check = _check_planar if check_body is None else check_body
     if not path.is_file():
-        raise SceneFileError(f"scene file {path} does not exist (give an MJCF .xml of planar objects)")
+        raise SceneFileError(f"scene file {path} does not exist (give an MJCF .xml of {kind} objects)")
     check_finite_file(path)
     try:
         user = mujoco.MjSpec.from_file(str(path))
@@ -88,9 +99,9 @@ def load_user_objects(path: Path, scene: mujoco.MjSpec) -> tuple[mujoco.MjSpec, 
     for i, body in enumerate(bodies):
         if not body.name:
             body.name = f"object_{i}"
-        _check_planar(body, path, repr(body.name))
+        check(body, path, repr(body.name))
     for geom in user.geoms:
-        # Groups 1-3 belong to the floor and the gripper, which the scanner ignores.
+        # Groups 1-3 belong to the floor or table and the gripper, which the sensors ignore.
         geom.group = OBJECT_GROUP
     names = [USER_PREFIX + b.name for b in bodies]
     try:
