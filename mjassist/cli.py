@@ -33,6 +33,7 @@ from mjassist.names import (
     OPERATORS,
     SPLITS,
     SWEEP_PARAMETERS,
+    WORLDS,
 )
 
 log = logging.getLogger("mjassist")
@@ -143,8 +144,19 @@ TIMEOUT = float_in(0.0, MAX_TIMEOUT_S, unit=" s")
 # -- shared argument groups ----------------------------------------------------------------
 
 
+def _add_world(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--world",
+        choices=WORLDS,
+        default="planar",
+        help="planar: the paper's x-z plane (default); spatial: SE(3) over a table, with depth cameras",
+    )
+
+
 def _add_scene_source(p: argparse.ArgumentParser, *, seed: int = 0, objects: int = 8) -> None:
-    """``--seed``/``--objects`` for procedural clutter, or ``--scene FILE.xml`` for a user's own."""
+    """``--world``, then ``--seed``/``--objects`` for procedural clutter, or ``--scene FILE.xml``
+    for a user's own."""
+    _add_world(p)
     p.add_argument("--seed", type=SEED, default=seed, help=f"scene seed, 0..{MAX_SEED} (default {seed})")
     p.add_argument(
         "--objects",
@@ -157,7 +169,8 @@ def _add_scene_source(p: argparse.ArgumentParser, *, seed: int = 0, objects: int
         type=scene_file,
         default=None,
         metavar="FILE.xml",
-        help="an MJCF file of planar-constrained objects to use instead of procedural clutter",
+        help="an MJCF file of objects to use instead of procedural clutter (planar-constrained bodies, "
+        "or free-joint bodies with --world spatial)",
     )
 
 
@@ -250,11 +263,24 @@ def _executor(args: argparse.Namespace):  # type: ignore[no-untyped-def]
 
 
 def load_scene(args: argparse.Namespace):  # type: ignore[no-untyped-def]
-    from mjassist.scene.scene import Scene
+    from mjassist.scene.worlds import generate_scene
+    from mjassist.scene.worlds import load_scene as load
 
     if args.scene is not None:
-        return Scene.from_mjcf(args.scene)
-    return Scene.generate(args.seed, args.objects)
+        return load(args.scene, world=args.world)
+    return generate_scene(args.seed, args.objects, world=args.world)
+
+
+def _planar_only(args: argparse.Namespace) -> None:
+    """Refuse, in one line, a command the spatial world does not support yet."""
+    from mjassist.errors import NotSupportedError
+
+    if getattr(args, "world", "planar") != "planar":
+        raise NotSupportedError(
+            f"'mjassist {args.command} --world {args.world}' is not supported yet: the spatial world "
+            "has scenes and sensing ('mjassist scene --world spatial'); its grasps, assistance and "
+            "trials come next (see docs/spatial.md); use --world planar"
+        )
 
 
 def _even_size(args: argparse.Namespace) -> None:
@@ -268,19 +294,30 @@ def _even_size(args: argparse.Namespace) -> None:
 
 def cmd_scene(args: argparse.Namespace, outputs: Outputs) -> int:
     from mjassist.outputs import atomic_path, check_out_file
-    from mjassist.perception.features import scan
+    from mjassist.perception.features_file import save_features
+    from mjassist.perception.sense import sense
+    from mjassist.scene.export import write_scene_mjcf
     from mjassist.viz.render import SceneRenderer, save_png
 
     out = check_out_file(args.out if args.out is not None else Path("out/scene/scene.png"), (".png",))
     scene = load_scene(args)
-    features = scan(scene)
+    features = sense(scene)
     with SceneRenderer(scene, width=args.width, height=args.height) as renderer:
         rgb = renderer.render(scene.new_data(), features=features)
     with atomic_path(out) as tmp:
         save_png(tmp, rgb)
     outputs.add(out)
+    outputs.add(write_scene_mjcf(scene, out.with_name("scene.xml")))
+    outputs.add(save_features(out.with_name("features.npz"), features))
+    if args.rerun is not None:
+        from mjassist.viz.scene_recording import record_scene
+
+        outputs.add(record_scene(scene, args.rerun, features=features))
     seen = len({int(i) for i in features.object_id if i >= 0})
-    print(f"{scene.summary()}; {len(features)} surface features on {seen} objects; wrote {out}")
+    print(
+        f"{scene.summary()}; {len(features)} surface features on {seen} objects; wrote {out} "
+        f"and scene.xml, features.npz beside it"
+    )
     return 0
 
 
@@ -307,6 +344,7 @@ def cmd_grasps(args: argparse.Namespace, outputs: Outputs) -> int:
     from mjassist.provenance import versions
     from mjassist.viz.render import SceneRenderer, save_png
 
+    _planar_only(args)
     if args.method == "kde" and args.demo not in available_demos():
         raise InvalidArgumentError(f"unknown demonstration {args.demo!r}; available: {available_demos()}")
     out = check_out_dir(args.out if args.out is not None else Path("out/grasps"))
@@ -368,6 +406,7 @@ def cmd_trial(args: argparse.Namespace, outputs: Outputs) -> int:
     from mjassist.experiment.trial import run_trial
     from mjassist.outputs import atomic_path, check_out_dir, write_json
 
+    _planar_only(args)
     if args.video:
         _even_size(args)
     out = check_out_dir(args.out if args.out is not None else Path(f"out/{args.command}"))
@@ -446,6 +485,7 @@ def cmd_study(args: argparse.Namespace, outputs: Outputs) -> int:
     from mjassist.experiment.report import format_table
     from mjassist.experiment.study import StudyConfig, run_study
 
+    _planar_only(args)
     config = StudyConfig(
         participants=args.participants,
         trials=args.trials,
@@ -475,6 +515,7 @@ def cmd_study(args: argparse.Namespace, outputs: Outputs) -> int:
 def cmd_evaluate(args: argparse.Namespace, outputs: Outputs) -> int:
     from mjassist.experiment.evaluation import EvaluationConfig, run_evaluation
 
+    _planar_only(args)
     config = EvaluationConfig(
         scenes=args.scenes,
         split=args.split,
@@ -503,6 +544,7 @@ def cmd_evaluate(args: argparse.Namespace, outputs: Outputs) -> int:
 def cmd_sweep(args: argparse.Namespace, outputs: Outputs) -> int:
     from mjassist.experiment.sweep import Axis, SweepConfig, run_sweep
 
+    _planar_only(args)
     config = SweepConfig(
         axes=tuple(Axis.parse(text) for text in args.param),
         samples=args.samples,
@@ -537,6 +579,7 @@ def cmd_teleop(args: argparse.Namespace, outputs: Outputs) -> int:
     from mjassist.outputs import check_out_dir
     from mjassist.teleop.session import run_teleop
 
+    _planar_only(args)
     _even_size(args)
     for path in (args.rerun, args.video, args.state_log):
         if path is not None:
@@ -626,6 +669,7 @@ def _add_protocol_options(
     )
     if after_operators is not None:
         after_operators(p)
+    _add_world(p)
     p.add_argument("--objects", type=int_in(1, MAX_OBJECTS), default=8, help="objects per scene (default 8)")
     p.add_argument(
         "--timeout", type=TIMEOUT, default=20.0, help="seconds before a trial gives up (default 20)"
@@ -642,10 +686,21 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action=_VersionAction, help="print the versions and exit")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    p = sub.add_parser("scene", help="generate (or load) a scene, scan it, render it with its features")
+    p = sub.add_parser(
+        "scene",
+        help="generate (or load) a scene, sense it, render it with its features; scene.xml and "
+        "features.npz beside the image",
+    )
     _add_scene_source(p)
     p.add_argument(
         "--out", type=suffixed(".png"), default=None, metavar="FILE.png", help="default out/scene/scene.png"
+    )
+    p.add_argument(
+        "--rerun",
+        type=suffixed(".rrd"),
+        default=None,
+        metavar="FILE.rrd",
+        help="also record the scene (rerun)",
     )
     _add_size(p, 960, 720, "image")
     p.set_defaults(func=cmd_scene)

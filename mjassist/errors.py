@@ -51,3 +51,8 @@ class StudyFileError(MjassistError, ValueError):
 class ClusterError(MjassistError):
     """A Dask cluster cannot be used: distributed is not installed, the scheduler cannot be
     reached, or a task was lost with every worker it ran on."""
+
+
+class NotSupportedError(MjassistError, ValueError):
+    """A valid request the chosen world does not support yet (for example trials in the
+    spatial world before its assistance exists)."""

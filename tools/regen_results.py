@@ -41,6 +41,7 @@ FILES = (
     ROOT / "README.md",
     ROOT / "docs" / "cli.md",
     ROOT / "docs" / "development.md",
+    ROOT / "docs" / "spatial.md",
     ROOT / "docs" / "cluster.md",
 )
 
@@ -185,7 +186,36 @@ def blocks(results: dict) -> dict[str, str]:
         out["evaluation"] = evaluation_table(results["evaluation"])
     if "executors" in results:
         out["executors"] = executors_text(results["executors"], results["machine"])
+    if "spatial" in results:
+        out["spatial-scene-line"] = f"```\n{results['spatial']['line']}\n```"
+        out["spatial-bench"] = spatial_text(results["spatial"])
     return out
+
+
+def spatial_text(r: dict) -> str:
+    """The spatial world's benchmark (tools/bench_spatial.py)."""
+    b = r["bench"]
+    return "\n".join(
+        [
+            f"`tools/bench_spatial.py --seeds {b['seeds']}` (development seeds 0–{b['seeds'] - 1}, "
+            f"{b['objects']} objects, {b['cameras']} depth cameras at {b['image']}); "
+            f"{versions_line(r['versions'])}; {r['machine']}.",
+            "",
+            "| stage | median | in mj_steps of the same scene |",
+            "|---|---:|---:|",
+            f"| mj_step (the reference) | {1e3 * b['mj_step_ms']:.0f} µs | 1 |",
+            f"| scene generation (settled) | {b['generate_ms']:.0f} ms (max {b['generate_ms_max']:.0f}) | "
+            f"{b['generate_in_steps']:.0f} |",
+            f"| depth render, one camera | {b['depth_render_per_camera_ms']:.1f} ms | "
+            f"{b['depth_render_per_camera_in_steps']:.0f} |",
+            f"| mj_multiRay over the same pixels | {b['ray_cast_per_camera_ms']:.1f} ms | "
+            f"{b['ray_cast_per_camera_ms'] / b['mj_step_ms']:.0f} |",
+            f"| fused point cloud, all cameras ({b['points']} points) | {b['point_cloud_ms']:.0f} ms | "
+            f"{b['point_cloud_in_steps']:.0f} |",
+            f"| 3D features ({b['features']}) | {b['features_ms']:.0f} ms | {b['features_in_steps']:.0f} |",
+            f"| 3D features, scaled to 2000 (goal ≤ 500 ms) | {b['features_2000_ms']:.0f} ms | |",
+        ]
+    )
 
 
 def executors_text(b: dict, where: str) -> str:
@@ -284,6 +314,11 @@ def main() -> int:
         help="also run the default evaluation (held-out scenes; about 20 min on 2 cores)",
     )
     parser.add_argument(
+        "--spatial",
+        action="store_true",
+        help="also the spatial world: its scene line and tools/bench_spatial.py (about 1 min)",
+    )
+    parser.add_argument(
         "--executors",
         action="store_true",
         help="also benchmark the executors on 30 held-out scenes of the default evaluation (about 10 min)",
@@ -323,6 +358,13 @@ def main() -> int:
             }
         if args.executors:
             results["executors"] = bench("bench_executors.py", "--split", "test", "--scenes", "30", cwd=cwd)
+        if args.spatial:
+            results["spatial"] = {
+                "line": mjassist("scene", "--world", "spatial", cwd=cwd),
+                "bench": bench("bench_spatial.py", "--seeds", "10", cwd=cwd),
+                "versions": results["versions"],
+                "machine": results["machine"],
+            }
     if not args.check:
         previous = {}
         path = ROOT / "docs" / "results.json"
@@ -332,6 +374,7 @@ def main() -> int:
             ("bench", args.skip_bench),
             ("evaluation", not args.evaluation),
             ("executors", not args.executors),
+            ("spatial", not args.spatial),
         )
         for key, kept in kept_keys:
             if kept and key in previous:

@@ -17,22 +17,39 @@ from mjassist.geometry import plane, se2
 from mjassist.grasping.grasps import GraspCandidate
 from mjassist.hands.hand import Hand, shipped_hand
 from mjassist.perception.features import SurfaceFeatures
+from mjassist.perception.surface3d import SpatialFeatures
 from mjassist.scene.scene import Scene
+from mjassist.scene.spatial_scene import SpatialScene
 
 OVERLAY_Y_M = -0.03  # overlays sit just in front of the 4 cm deep props, toward the camera
 NORMAL_TICK_M = 0.012
 FLAT_CURVATURE = 20.0  # 1/m: below this a feature is drawn as flat (radius > 5 cm)
+# Spatial features: flat below 10 /m, fully red at 60 /m (a 1.7 cm radius), so spheres and
+# cylinders of 2-3 cm stand out from flat faces and box edges are red.
+SPATIAL_FLAT_CURVATURE, SPATIAL_CURVATURE_SPAN = 10.0, 50.0
+SPATIAL_TICK_M = 0.006
 TEXT_BOX_ALPHA = 0.6  # opacity of the black box behind ``draw_text`` text
 
 
-def curvature_rgba(curvature: NDArray[np.float64]) -> NDArray[np.float32]:
-    """(n, 4) colours: green flat, red convex (corners, discs), blue concave."""
+def curvature_rgba(
+    curvature: NDArray[np.float64], *, flat: float = FLAT_CURVATURE, span: float = 200.0
+) -> NDArray[np.float32]:
+    """(n, 4) colours: green flat (|curvature| <= ``flat`` 1/m), shading to red convex (corners,
+    discs) and blue concave at ``flat + span``."""
     rgba = np.tile(np.array([0.1, 0.8, 0.2, 1.0], np.float32), (len(curvature), 1))
-    strength = np.clip((np.abs(curvature) - FLAT_CURVATURE) / 200.0, 0.0, 1.0)[:, None]
+    strength = np.clip((np.abs(curvature) - flat) / span, 0.0, 1.0)[:, None]
     convex = np.array([0.95, 0.1, 0.1, 1.0], np.float32)
     concave = np.array([0.1, 0.3, 0.95, 1.0], np.float32)
     target = np.where((curvature > 0)[:, None], convex, concave)
     return ((1 - strength) * rgba + strength * target).astype(np.float32)
+
+
+def spatial_curvature_rgba(curvatures: NDArray[np.float64]) -> NDArray[np.float32]:
+    """(n, 4) colours of spatial features (n, 2) principal curvatures: by the one of larger
+    magnitude, on the spatial scale (``SPATIAL_FLAT_CURVATURE``, ``SPATIAL_CURVATURE_SPAN``)."""
+    k = np.asarray(curvatures, dtype=np.float64)
+    signed = np.where(np.abs(k[:, 0]) >= np.abs(k[:, 1]), k[:, 0], k[:, 1])
+    return curvature_rgba(signed, flat=SPATIAL_FLAT_CURVATURE, span=SPATIAL_CURVATURE_SPAN)
 
 
 class SceneDrawer:
@@ -60,16 +77,27 @@ class SceneDrawer:
         scn.ngeom += 1
         return geom
 
-    def draw_features(self, features: SurfaceFeatures) -> None:
-        """Points as small spheres, outward normals as ticks, coloured by curvature."""
+    def draw_features(self, features: SurfaceFeatures | SpatialFeatures) -> None:
+        """Points as small spheres, outward normals as ticks, coloured by curvature (in the
+        spatial world by the principal curvature of larger magnitude)."""
+        if isinstance(features, SpatialFeatures):
+            colours = spatial_curvature_rgba(features.curvatures)
+            for p, n, rgba in zip(features.points, features.normals, colours, strict=True):
+                self._tick(p, p + SPATIAL_TICK_M * n, rgba, radius_m=0.001)
+            return
         colours = curvature_rgba(features.curvature)
         for p, n, rgba in zip(features.points, features.normals, colours, strict=True):
             a = np.array([p[0], OVERLAY_Y_M, p[1]])
-            self._add(mujoco.mjtGeom.mjGEOM_SPHERE, [0.0015, 0, 0], a, rgba)
-            geom = self._add(mujoco.mjtGeom.mjGEOM_LINE, [1, 0, 0], a, rgba)
-            if geom is not None:
-                b = a + NORMAL_TICK_M * plane.to_world(n)
-                mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_LINE, 2.0, a, b)
+            self._tick(a, a + NORMAL_TICK_M * plane.to_world(n), rgba)
+
+    def _tick(
+        self, a: NDArray[np.float64], b: NDArray[np.float64], rgba: ArrayLike, *, radius_m: float = 0.0015
+    ) -> None:
+        """A point at ``a`` (3,) world m with a line to ``b``."""
+        self._add(mujoco.mjtGeom.mjGEOM_SPHERE, [radius_m, 0, 0], a, rgba)
+        geom = self._add(mujoco.mjtGeom.mjGEOM_LINE, [1, 0, 0], a, rgba)
+        if geom is not None:
+            mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_LINE, 2.0, a, b)
 
     def _polyline(
         self, points_xz: NDArray[np.float64], rgba: ArrayLike, width: float = 2.0, *, y_m: float = OVERLAY_Y_M
@@ -128,7 +156,8 @@ class SceneDrawer:
 
 
 class SceneRenderer(SceneDrawer):
-    """Context-managed offscreen renderer of a scene from its ``front`` camera.
+    """Context-managed offscreen renderer of a scene of either world from one of its cameras
+    (default ``front`` for planar scenes, ``overview`` for spatial ones).
 
     >>> with SceneRenderer(scene, width=640, height=480) as r:
     ...     rgb = r.render(data, features=features)   # (480, 640, 3) uint8
@@ -139,13 +168,15 @@ class SceneRenderer(SceneDrawer):
 
     def __init__(
         self,
-        scene: Scene,
+        scene: Scene | SpatialScene,
         *,
         width: int = 640,
         height: int = 480,
-        camera: str = "front",
+        camera: str | None = None,
         shadows: bool = True,
     ) -> None:
+        if camera is None:
+            camera = "overview" if isinstance(scene, SpatialScene) else "front"
         offw, offh = scene.model.vis.global_.offwidth, scene.model.vis.global_.offheight
         if not (16 <= width <= offw and 16 <= height <= offh):
             raise InvalidArgumentError(
@@ -185,7 +216,7 @@ class SceneRenderer(SceneDrawer):
         self,
         data: mujoco.MjData,
         *,
-        features: SurfaceFeatures | None = None,
+        features: SurfaceFeatures | SpatialFeatures | None = None,
         grasps: Sequence[GraspCandidate] | None = None,
     ) -> NDArray[np.uint8]:
         """(height, width, 3) RGB frame of ``data`` with optional feature and grasp overlays."""
