@@ -192,9 +192,12 @@ class Demonstration:
 
 
 def available_demos() -> list[str]:
-    """Names of the shipped demonstrations."""
+    """Names of the shipped planar demonstrations (the spatial world's, ``<name>_spatial.npz``,
+    are ``spatial_demo.available_spatial_demos()``'s)."""
     folder = models_dir() / DEMO_DIR
-    return sorted(p.stem for p in folder.glob("*.npz")) if folder.is_dir() else []
+    if not folder.is_dir():
+        return []
+    return sorted(p.stem for p in folder.glob("*.npz") if not p.stem.endswith("_spatial"))
 
 
 def load_demo(name: str) -> Demonstration:
