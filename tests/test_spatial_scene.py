@@ -209,3 +209,23 @@ def test_settled_scene_round_trips_as_mjcf(tmp_path: Path, world: str):
     ids = [model.body(o.name).id for o in scene.objects]
     assert np.abs(data.qvel[body_dofs(model, ids)]).max() < 1e-3
     np.testing.assert_allclose(data.qpos, scene.qpos, atol=1e-4)
+
+
+def test_ground_truth_features_lie_on_the_objects_with_outward_normals():
+    from mjassist.scene.spatial_truth import mesh_features
+
+    scene = generate_scene(3, 8, world="spatial")
+    f = mesh_features(scene, spacing_m=0.004)
+    assert set(f.object_id.tolist()) == set(range(len(scene.objects)))
+    for obj in scene.objects:
+        mine = f.object_id == obj.id
+        centre = obj.pose[:3]
+        # convex objects: every outward normal points away from the centre of mass
+        assert np.all(((f.points[mine] - centre) * f.normals[mine]).sum(1) > 0.0)
+        if obj.shape is SpatialShape.SPHERE:
+            radius = np.linalg.norm(f.points[mine] - centre, axis=1)
+            np.testing.assert_allclose(radius, obj.size[0], rtol=0.02)
+            np.testing.assert_allclose(f.curvatures[mine], 1.0 / obj.size[0])
+        if obj.shape is SpatialShape.BOX:
+            np.testing.assert_array_equal(f.curvatures[mine], 0.0)
+    np.testing.assert_allclose(np.linalg.norm(f.normals, axis=1), 1.0, atol=1e-9)

@@ -46,6 +46,7 @@ class Outcome(StrEnum):
     COLLISION_ON_APPROACH = "collision_on_approach"  # hit something before reaching the grasp
     NO_CONTACT = "no_contact"  # closed without both fingers on one object
     SLIPPED = "slipped"  # held at first, but the object did not rise with the hand
+    DROPPED = "dropped"  # lifted, then lost during the hold (spatial_verify)
     UNSTABLE = "unstable"  # the simulation diverged
 
 

@@ -22,7 +22,6 @@ from numpy.typing import ArrayLike
 
 from mjassist.arrays import FloatArray, IntArray
 from mjassist.errors import InvalidArgumentError, SceneError
-from mjassist.geometry import se3
 
 TARGET_BODY = "gripper_target"
 GRIPPER_BODIES = ("gripper", "finger_left", "finger_right")
@@ -225,14 +224,27 @@ class SpatialGripperIndex:
         data.mocap_pos[self.mocap_id] = tcp[:3] + lead
 
         q_now = data.mocap_quat[self.mocap_id].copy()
-        angle = float(se3.quat_angle(q_now, q_goal))
         step = self.max_angular_speed_radps * dt
-        q_new = q_goal if angle <= step else se3.slerp(q_now, q_goal, step / angle)
-        ahead = float(se3.quat_angle(tcp[3:], q_new))
-        if ahead > self.max_lead_rad:
-            q_new = se3.slerp(tcp[3:], q_new, self.max_lead_rad / ahead)
-        data.mocap_quat[self.mocap_id] = _canonical(np.asarray(q_new, dtype=float))
+        q_new = _turn_toward(q_now, q_goal, step)
+        q_new = _turn_toward(np.array(tcp[3:]), q_new, self.max_lead_rad)
+        data.mocap_quat[self.mocap_id] = _canonical(q_new)
         data.ctrl[self.aperture_actuator] = float(np.clip(a, *self.aperture_range_m))
+
+
+def _turn_toward(q_from: FloatArray, q_to: FloatArray, max_angle_rad: float) -> FloatArray:
+    """(4,) ``q_to``, or the rotation ``max_angle_rad`` of the short way from ``q_from`` toward
+    it if that is farther: a slerp of single quaternions with MuJoCo's own quaternion functions
+    (called every control step; the vectorised ``se3`` helpers cost ~1 ms a call here)."""
+    if float(q_from @ q_to) < 0.0:
+        q_to = -q_to  # the same rotation, on the short way's side
+    turn = np.zeros(3)
+    mujoco.mju_subQuat(turn, q_to, q_from)  # q_from * exp(turn) = q_to
+    angle = float(np.linalg.norm(turn))
+    if angle <= max_angle_rad:
+        return np.asarray(q_to, dtype=np.float64)
+    out = np.array(q_from, dtype=np.float64)
+    mujoco.mju_quatIntegrate(out, turn, max_angle_rad / angle)
+    return out
 
 
 def _finite(value: ArrayLike, name: str, shape: int | tuple[()]) -> FloatArray:
