@@ -278,8 +278,8 @@ def _planar_only(args: argparse.Namespace) -> None:
     if getattr(args, "world", "planar") != "planar":
         raise NotSupportedError(
             f"'mjassist {args.command} --world {args.world}' is not supported yet: the spatial world "
-            "has scenes and sensing ('mjassist scene --world spatial'); its grasps, assistance and "
-            "trials come next (see docs/spatial.md); use --world planar"
+            "has scenes, sensing and grasps ('mjassist scene|grasps --world spatial'); its assistance "
+            "and trials come next (see docs/spatial.md); use --world planar"
         )
 
 
@@ -344,7 +344,8 @@ def cmd_grasps(args: argparse.Namespace, outputs: Outputs) -> int:
     from mjassist.provenance import versions
     from mjassist.viz.render import SceneRenderer, save_png
 
-    _planar_only(args)
+    if args.world == "spatial":
+        return _spatial_grasps(args, outputs)
     if args.method == "kde" and args.demo not in available_demos():
         raise InvalidArgumentError(f"unknown demonstration {args.demo!r}; available: {available_demos()}")
     out = check_out_dir(args.out if args.out is not None else Path("out/grasps"))
@@ -364,6 +365,59 @@ def cmd_grasps(args: argparse.Namespace, outputs: Outputs) -> int:
     }
     outputs.add(write_json(out / "candidates.json", report))
     with SceneRenderer(scene, width=args.width, height=args.height, camera="workspace") as renderer:
+        rgb = renderer.render(scene.new_data(), grasps=grasps.candidates)
+    with atomic_path(out / "candidates.png") as tmp:
+        save_png(tmp, rgb)
+    outputs.add(out / "candidates.png")
+    verified = f", {report['n_verified']} verified in physics" if args.verify else ""
+    objects = len({c.object_id for c in grasps} - {-1})
+    print(
+        f"{scene.summary()}; {len(grasps)} {args.method} candidates on {objects} objects{verified} "
+        f"(generated in {grasps.generation_time_s:.2f} s); wrote {out}/candidates.json and candidates.png"
+    )
+    return 0
+
+
+def _spatial_grasps(args: argparse.Namespace, outputs: Outputs) -> int:
+    """``mjassist grasps --world spatial``: the same files and schema as the planar command."""
+    from mjassist.errors import InvalidArgumentError
+    from mjassist.grasping.spatial_antipodal import spatial_antipodal_grasps
+    from mjassist.grasping.spatial_contact_model import SpatialContactModel
+    from mjassist.grasping.spatial_demo import available_spatial_demos
+    from mjassist.grasping.spatial_generate import generate_spatial_grasps, verify_set
+    from mjassist.outputs import atomic_path, check_out_dir, write_json
+    from mjassist.perception.sense import spatial_point_cloud
+    from mjassist.perception.surface3d import estimate_spatial_features
+    from mjassist.provenance import versions
+    from mjassist.viz.render import SceneRenderer, save_png
+
+    if args.method == "kde" and args.demo not in available_spatial_demos():
+        raise InvalidArgumentError(
+            f"unknown spatial demonstration {args.demo!r}; available: {available_spatial_demos()}"
+        )
+    out = check_out_dir(args.out if args.out is not None else Path("out/grasps"))
+    model = SpatialContactModel.from_demo(args.demo) if args.method == "kde" else None
+    scene = load_scene(args)
+    cloud = spatial_point_cloud(scene)
+    features = estimate_spatial_features(cloud)
+    if model is not None:
+        grasps = generate_spatial_grasps(
+            scene, features, model, cloud, seed=args.seed, max_candidates=args.max_candidates
+        )
+    else:
+        grasps = spatial_antipodal_grasps(
+            scene, features, cloud, seed=args.seed, max_candidates=args.max_candidates
+        )
+    if args.verify:
+        grasps = verify_set(scene, grasps)
+    report = {
+        "scene": scene_record(scene),
+        "demo": args.demo if model is not None else None,
+        **grasps.to_dict(),
+        "versions": versions(),
+    }
+    outputs.add(write_json(out / "candidates.json", report))
+    with SceneRenderer(scene, width=args.width, height=args.height) as renderer:
         rgb = renderer.render(scene.new_data(), grasps=grasps.candidates)
     with atomic_path(out / "candidates.png") as tmp:
         save_png(tmp, rgb)

@@ -130,7 +130,7 @@ def test_scene_command_writes_image_mjcf_features_and_recording(tmp_path: Path, 
     assert (tmp_path / world / "scene.rrd").stat().st_size > 0
 
 
-@pytest.mark.parametrize("command", ["grasps", "trial", "demo", "study", "evaluate", "sweep", "teleop"])
+@pytest.mark.parametrize("command", ["trial", "demo", "study", "evaluate", "sweep", "teleop"])
 def test_commands_not_yet_spatial_refuse_in_one_line(capsys, command: str, tmp_path: Path):
     argv = [command, "--world", "spatial"]
     argv += (

@@ -189,7 +189,41 @@ def blocks(results: dict) -> dict[str, str]:
     if "spatial" in results:
         out["spatial-scene-line"] = f"```\n{results['spatial']['line']}\n```"
         out["spatial-bench"] = spatial_text(results["spatial"])
+        if "grasps" in results["spatial"]:
+            out["spatial-grasps-bench"] = spatial_grasps_text(results["spatial"])
     return out
+
+
+def spatial_grasps_text(r: dict) -> str:
+    """The spatial grasp benchmark's table (tools/bench_spatial_grasps.py)."""
+    b = r["grasps"]
+    kde, anti = b["summary"]["kde"], b["summary"]["antipodal"]
+    rows = [
+        ("distinct candidates per scene (median, min)", "median_candidates", "min_candidates", "{:.0f}"),
+        ("graspable objects covered (pooled)", "pooled_coverage", None, "{:.0%}"),
+        ("first choice verified in physics", "mean_top1_verified", None, "{:.0%}"),
+        ("top 10 verified in physics", "mean_top10_verified", None, "{:.0%}"),
+        ("generation per scene, median (sensing excluded)", "median_generation_s", None, "{:.2f} s"),
+        ("verification per candidate, median", "median_verify_s_per_candidate", None, "{:.2f} s"),
+    ]
+    lines = [
+        f"`tools/bench_spatial_grasps.py --seeds {len(b['per_scene'])} --workers {b['workers']}` "
+        f"({b['seeds']}, {b['objects']} objects, {b['graspable_objects_per_scene']:.1f} graspable objects "
+        f"per scene by the oracle on the true meshes; each scene on one core); "
+        f"{versions_line(r['versions'])}; {r['machine']}.",
+        "",
+        "| per scene | KDE (one demonstrated pinch) | antipodal |",
+        "|---|---:|---:|",
+    ]
+    for label, key, extra, fmt in rows:
+        cells = []
+        for m in (kde, anti):
+            text = fmt.format(m[key])
+            if extra:
+                text += f" ({m[extra]})"
+            cells.append(text)
+        lines.append(f"| {label} | {cells[0]} | {cells[1]} |")
+    return "\n".join(lines)
 
 
 def spatial_text(r: dict) -> str:
@@ -362,6 +396,7 @@ def main() -> int:
             results["spatial"] = {
                 "line": mjassist("scene", "--world", "spatial", cwd=cwd),
                 "bench": bench("bench_spatial.py", "--seeds", "10", cwd=cwd),
+                "grasps": bench("bench_spatial_grasps.py", "--seeds", "20", "--workers", "2", cwd=cwd),
                 "versions": results["versions"],
                 "machine": results["machine"],
             }

@@ -13,9 +13,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mjassist.errors import InvalidArgumentError
-from mjassist.geometry import plane, se2
+from mjassist.geometry import plane, se2, se3
 from mjassist.grasping.grasps import GraspCandidate
+from mjassist.grasping.spatial_grasps import SpatialGraspCandidate
 from mjassist.hands.hand import Hand, shipped_hand
+from mjassist.hands.spatial_hand import SpatialHand
 from mjassist.perception.features import SurfaceFeatures
 from mjassist.perception.surface3d import SpatialFeatures
 from mjassist.scene.scene import Scene
@@ -145,6 +147,26 @@ class SceneDrawer:
             geom.emission = 0.4  # stays bright whatever the lighting
             geom.castshadow = 0  # an overlay, not a thing in the scene
 
+    def draw_spatial_grasps(self, grasps: Sequence[SpatialGraspCandidate]) -> None:
+        """Each spatial candidate as its open hand (palm, fingers, pads as boxes at the grasp
+        pose), coloured as ``grasp_rgba`` colours the planar ones, best drawn last."""
+        n = len(grasps)
+        for rank in reversed(range(n)):
+            c = grasps[rank]
+            rgba = grasp_rgba(c, rank, n)  # type: ignore[arg-type]  # only .verification is read
+            R = se3.matrix_from_quat(c.pose[3:])
+            # The palm faint and the fingers half-transparent, so that the pads (and the objects
+            # under many overlapping hands) stay visible.
+            for (centre_tcp, half), alpha in zip(
+                spatial_hand_boxes(c.hand, c.open_aperture_m), (0.12, 1.0, 0.35, 1.0, 0.35), strict=True
+            ):
+                shade = np.array(rgba, dtype=np.float32)
+                shade[3] *= alpha
+                geom = self._add(mujoco.mjtGeom.mjGEOM_BOX, half, c.pose[:3] + R @ centre_tcp, shade)
+                if geom is not None:
+                    geom.mat[:] = R
+                    geom.castshadow = 0
+
     def draw_grasps(self, grasps: Sequence[GraspCandidate]) -> None:
         """Each candidate as the outline of its open gripper (``candidate.hand``) at its grasp pose
         (palm, fingers, fingertips), best drawn last so it stays on top, coloured by ``grasp_rgba``."""
@@ -217,14 +239,16 @@ class SceneRenderer(SceneDrawer):
         data: mujoco.MjData,
         *,
         features: SurfaceFeatures | SpatialFeatures | None = None,
-        grasps: Sequence[GraspCandidate] | None = None,
+        grasps: Sequence[GraspCandidate] | Sequence[SpatialGraspCandidate] | None = None,
     ) -> NDArray[np.uint8]:
         """(height, width, 3) RGB frame of ``data`` with optional feature and grasp overlays."""
         self.update(data)
         if features is not None:
             self.draw_features(features)
-        if grasps is not None:
-            self.draw_grasps(grasps)
+        if grasps is not None and len(grasps) and isinstance(grasps[0], SpatialGraspCandidate):
+            self.draw_spatial_grasps(grasps)  # type: ignore[arg-type]  # checked on the first
+        elif grasps is not None:
+            self.draw_grasps(grasps)  # type: ignore[arg-type]
         return self.pixels()
 
     def update(self, data: mujoco.MjData) -> None:
@@ -304,6 +328,20 @@ def gripper_outline(
         circle + np.array([half, 0.0]),
     ]
     return [se2.transform_points(pose, p) for p in local]
+
+
+def spatial_hand_boxes(hand: SpatialHand, aperture_m: float) -> list[tuple[NDArray[np.float64], list[float]]]:
+    """The spatial hand as boxes in the TCP frame at ``aperture_m``: (centre (3,), half sizes)
+    of the palm, the two fingers (from the pads up to the palm) and the two pads."""
+    px, py, pz = hand.pad_half_size_m
+    half = 0.5 * aperture_m
+    top = hand.palm_bottom_m
+    out = [(np.array([0.0, 0.0, hand.palm_offset_m]), list(hand.palm_half_extents_m))]
+    for side in (-1.0, 1.0):
+        out.append((np.array([side * (half + px), 0.0, 0.0]), [px, py, pz]))
+        finger = 0.5 * (top - pz)
+        out.append((np.array([side * (half + px), 0.0, pz + finger]), [0.6 * px, 0.5 * py, finger]))
+    return out
 
 
 def grasp_rgba(candidate: GraspCandidate, rank: int, n: int) -> NDArray[np.float32]:
