@@ -81,3 +81,29 @@ def real_array(value: object, name: str, shape: tuple[int, ...], want: str) -> N
     if arr.shape != shape:
         raise InvalidArgumentError(f"{name} must be {want}; got shape {arr.shape}: {brief(value)}")
     return arr.astype(np.float64, copy=False)
+
+
+def finite_array(
+    name: str, value: object, shape: tuple[int | None, ...], *, copy: bool = False
+) -> NDArray[np.float64]:
+    """``value`` as a finite float64 array whose shape fits ``shape`` (None: any length); a copy
+    with ``copy``, else the same object if it already is one. InvalidTypeError unless it holds
+    real numbers, InvalidArgumentError for another shape or a NaN or inf."""
+    try:
+        arr = np.asarray(value)  # type: ignore[call-overload]  # any value: a bad one is refused here
+    except (TypeError, ValueError) as err:  # ragged nesting
+        raise InvalidTypeError(f"{name} must be an array of real numbers; got {brief(value)}") from err
+    if arr.dtype.kind not in "iuf":
+        raise InvalidTypeError(f"{name} must be an array of real numbers; got dtype {arr.dtype}")
+    if arr.ndim != len(shape) or any(s not in (None, a) for s, a in zip(shape, arr.shape, strict=True)):
+        want = (
+            "("
+            + ", ".join("n" if s is None else str(s) for s in shape)
+            + ("," if len(shape) == 1 else "")
+            + ")"
+        )
+        raise InvalidArgumentError(f"{name} must have shape {want}; got {arr.shape}")
+    arr = arr.astype(np.float64, copy=copy)
+    if not np.all(np.isfinite(arr)):
+        raise InvalidArgumentError(f"{name} must be finite; it holds NaN or inf")
+    return arr

@@ -339,10 +339,8 @@ def cmd_grasps(args: argparse.Namespace, outputs: Outputs) -> int:
     from mjassist.grasping.contact_model import ContactModel
     from mjassist.grasping.demo import available_demos
     from mjassist.grasping.generate import generate_grasps
-    from mjassist.outputs import atomic_path, check_out_dir, write_json
+    from mjassist.outputs import check_out_dir
     from mjassist.perception.features import scan
-    from mjassist.provenance import versions
-    from mjassist.viz.render import SceneRenderer, save_png
 
     if args.world == "spatial":
         return _spatial_grasps(args, outputs)
@@ -357,25 +355,9 @@ def cmd_grasps(args: argparse.Namespace, outputs: Outputs) -> int:
         grasps = generate_grasps(scene, features, contact, **common)
     else:
         grasps = antipodal_grasps(scene, features, **common)
-    report = {
-        "scene": scene_record(scene),
-        "demo": args.demo if contact is not None else None,
-        **grasps.to_dict(),
-        "versions": versions(),
-    }
-    outputs.add(write_json(out / "candidates.json", report))
-    with SceneRenderer(scene, width=args.width, height=args.height, camera="workspace") as renderer:
-        rgb = renderer.render(scene.new_data(), grasps=grasps.candidates)
-    with atomic_path(out / "candidates.png") as tmp:
-        save_png(tmp, rgb)
-    outputs.add(out / "candidates.png")
-    verified = f", {report['n_verified']} verified in physics" if args.verify else ""
-    objects = len({c.object_id for c in grasps} - {-1})
-    print(
-        f"{scene.summary()}; {len(grasps)} {args.method} candidates on {objects} objects{verified} "
-        f"(generated in {grasps.generation_time_s:.2f} s); wrote {out}/candidates.json and candidates.png"
+    return _write_grasps(
+        args, outputs, out, scene, grasps, args.demo if contact is not None else None, "workspace"
     )
-    return 0
 
 
 def _spatial_grasps(args: argparse.Namespace, outputs: Outputs) -> int:
@@ -385,11 +367,9 @@ def _spatial_grasps(args: argparse.Namespace, outputs: Outputs) -> int:
     from mjassist.grasping.spatial_contact_model import SpatialContactModel
     from mjassist.grasping.spatial_demo import available_spatial_demos
     from mjassist.grasping.spatial_generate import generate_spatial_grasps, verify_set
-    from mjassist.outputs import atomic_path, check_out_dir, write_json
+    from mjassist.outputs import check_out_dir
     from mjassist.perception.sense import spatial_point_cloud
     from mjassist.perception.surface3d import estimate_spatial_features
-    from mjassist.provenance import versions
-    from mjassist.viz.render import SceneRenderer, save_png
 
     if args.method == "kde" and args.demo not in available_spatial_demos():
         raise InvalidArgumentError(
@@ -410,14 +390,26 @@ def _spatial_grasps(args: argparse.Namespace, outputs: Outputs) -> int:
         )
     if args.verify:
         grasps = verify_set(scene, grasps)
-    report = {
-        "scene": scene_record(scene),
-        "demo": args.demo if model is not None else None,
-        **grasps.to_dict(),
-        "versions": versions(),
-    }
+    return _write_grasps(args, outputs, out, scene, grasps, args.demo if model is not None else None, None)
+
+
+def _write_grasps(
+    args: argparse.Namespace,
+    outputs: Outputs,
+    out: Path,
+    scene: Any,
+    grasps: Any,
+    demo: str | None,
+    camera: str | None,
+) -> int:
+    """candidates.json, candidates.png and the summary line of ``grasps`` in either world."""
+    from mjassist.outputs import atomic_path, write_json
+    from mjassist.provenance import versions
+    from mjassist.viz.render import SceneRenderer, save_png
+
+    report = {"scene": scene_record(scene), "demo": demo, **grasps.to_dict(), "versions": versions()}
     outputs.add(write_json(out / "candidates.json", report))
-    with SceneRenderer(scene, width=args.width, height=args.height) as renderer:
+    with SceneRenderer(scene, width=args.width, height=args.height, camera=camera) as renderer:
         rgb = renderer.render(scene.new_data(), grasps=grasps.candidates)
     with atomic_path(out / "candidates.png") as tmp:
         save_png(tmp, rgb)

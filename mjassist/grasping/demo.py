@@ -19,6 +19,7 @@ import numpy as np
 
 from mjassist.arrays import FloatArray
 from mjassist.checks import brief as _brief
+from mjassist.checks import finite_array
 from mjassist.checks import real as _real
 from mjassist.datafile import data_path, load_npz, save_npz
 from mjassist.errors import DataFileError, InvalidArgumentError, InvalidTypeError, SimulationError
@@ -53,18 +54,7 @@ DEMO_LIFT_M = 0.03
 
 def _real_array(name: str, value: object, shape: tuple[int, ...]) -> FloatArray:
     """``value`` as a finite float64 array of ``shape`` (the same object if it already is one)."""
-    try:
-        arr = np.asarray(value)
-    except (TypeError, ValueError) as err:
-        raise InvalidTypeError(f"{name} must be an array of real numbers; got {_brief(value)}") from err
-    if arr.dtype.kind not in "iuf":
-        raise InvalidTypeError(f"{name} must be an array of real numbers; got dtype {arr.dtype}")
-    if arr.shape != shape:
-        raise InvalidArgumentError(f"{name} must have shape {shape}; got {arr.shape}")
-    arr = arr.astype(np.float64, copy=False)
-    if not np.all(np.isfinite(arr)):
-        raise InvalidArgumentError(f"{name} must be finite; got {_brief(arr.tolist())}")
-    return arr
+    return finite_array(name, value, shape)
 
 
 @dataclass(frozen=True)

@@ -64,6 +64,15 @@ class Verification:
     def ok(self) -> bool:
         return self.outcome is Outcome.VERIFIED
 
+    def to_dict(self) -> dict[str, object]:
+        """The candidates.json record of a verification (both worlds)."""
+        return {
+            "outcome": self.outcome.value,
+            "object_id": self.object_id,
+            "lift_m": self.lift_m,
+            "detail": self.detail,
+        }
+
 
 @dataclass(frozen=True)
 class GraspCandidate:
@@ -118,14 +127,7 @@ class GraspCandidate:
             "score": self.score,
             "method": self.method.value,
             "object_id": self.object_id,
-            "verification": None
-            if v is None
-            else {
-                "outcome": v.outcome.value,
-                "object_id": v.object_id,
-                "lift_m": v.lift_m,
-                "detail": v.detail,
-            },
+            "verification": None if v is None else v.to_dict(),
         }
 
 

@@ -39,7 +39,7 @@ from mjassist.datafile import data_path, load_npz, save_npz
 from mjassist.errors import DataFileError, InvalidArgumentError, InvalidTypeError
 from mjassist.geometry import se3
 from mjassist.grasping.kde import MAX_ABS_CURVATURE_PER_M
-from mjassist.grasping.spatial_demo import SpatialDemonstration, load_spatial_demo
+from mjassist.grasping.spatial_demo import SpatialDemonstration, finite_poses, load_spatial_demo
 from mjassist.perception.sense import sense_spatial
 from mjassist.perception.surface3d import SpatialFeatures
 
@@ -57,32 +57,6 @@ MIN_CONTACTS = 3  # sensed features per pad, before the frames are copied
 DEMO_OBJECT_ID = 0  # the demonstration's scene holds its box alone
 # Stored frames and offsets are computed from one another: they agree to rounding.
 _CONSISTENCY_TOL = 1e-9
-
-
-def _array(name: str, value: object, shape: tuple[int | None, ...]) -> FloatArray:
-    """``value`` as a finite float64 array whose shape fits ``shape`` (None: any length)."""
-    try:
-        arr = np.asarray(value)
-    except (TypeError, ValueError) as err:
-        raise InvalidTypeError(f"{name} must be an array of real numbers; got {_brief(value)}") from err
-    if arr.dtype.kind not in "iuf":
-        raise InvalidTypeError(f"{name} must be an array of real numbers; got dtype {arr.dtype}")
-    if arr.ndim != len(shape) or any(s not in (None, a) for s, a in zip(shape, arr.shape, strict=True)):
-        want = "(" + ", ".join("n" if s is None else str(s) for s in shape) + ")"
-        raise InvalidArgumentError(f"{name} must have shape {want}; got {arr.shape}")
-    arr = arr.astype(np.float64, copy=True)
-    if not np.all(np.isfinite(arr)):
-        raise InvalidArgumentError(f"{name} must be finite; it holds NaN or inf")
-    return arr
-
-
-def _poses(name: str, value: object, shape: tuple[int | None, ...]) -> FloatArray:
-    """Poses (..., 7) with unit quaternions (canonical w >= 0)."""
-    arr = _array(name, value, shape)
-    norm = np.linalg.norm(arr[..., 3:], axis=-1)
-    if arr.size and np.abs(norm - 1.0).max() > 1e-6:
-        raise InvalidArgumentError(f"{name} quaternions must be unit; got a norm of {norm.flat[0]:.6g}")
-    return np.concatenate([arr[..., :3], se3.quat_normalize(arr[..., 3:])], -1)
 
 
 def turn_about_normal(frames: FloatArray, angles_rad: FloatArray) -> FloatArray:
@@ -126,17 +100,21 @@ class SpatialLinkContacts:
     turn_rad: FloatArray
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "pad_in_feature", _poses("pad_in_feature", self.pad_in_feature, (None, 7)))
+        object.__setattr__(
+            self, "pad_in_feature", finite_poses("pad_in_feature", self.pad_in_feature, (None, 7))
+        )
         n = len(self.pad_in_feature)
-        object.__setattr__(self, "feature_frames", _poses("feature_frames", self.feature_frames, (n, 7)))
+        object.__setattr__(
+            self, "feature_frames", finite_poses("feature_frames", self.feature_frames, (n, 7))
+        )
         for name, shape in (
             ("curvature", (n, 2)),
             ("weights", (n,)),
             ("distance_m", (n,)),
             ("turn_rad", (n,)),
         ):
-            object.__setattr__(self, name, _array(name, getattr(self, name), shape))
-        index = _array("feature_index", self.feature_index, (n,))
+            object.__setattr__(self, name, finite_poses(name, getattr(self, name), shape))
+        index = finite_poses("feature_index", self.feature_index, (n,))
         if np.any(index != np.round(index)) or np.any(index < 0):
             raise InvalidArgumentError("feature_index must hold non-negative integers")
         object.__setattr__(self, "feature_index", index.astype(np.int64))
@@ -194,8 +172,10 @@ class SpatialContactModel:
                     f"the {name} pad must be SpatialLinkContacts; got {type(pad).__name__}"
                 )
         object.__setattr__(self, "pads", tuple(pads))
-        object.__setattr__(self, "pad_poses", _poses("pad_poses", self.pad_poses, (2, 7)))
-        object.__setattr__(self, "pad_half_size_m", _array("pad_half_size_m", self.pad_half_size_m, (3,)))
+        object.__setattr__(self, "pad_poses", finite_poses("pad_poses", self.pad_poses, (2, 7)))
+        object.__setattr__(
+            self, "pad_half_size_m", finite_poses("pad_half_size_m", self.pad_half_size_m, (3,))
+        )
         if np.any(self.pad_half_size_m <= 0.0):
             raise InvalidArgumentError(f"pad_half_size_m must be > 0; got {self.pad_half_size_m.tolist()}")
         cutoff = _real("cutoff_m", self.cutoff_m, *CUTOFF_RANGE_M, unit="m")

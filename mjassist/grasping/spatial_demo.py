@@ -26,6 +26,7 @@ import numpy as np
 
 from mjassist.arrays import FloatArray
 from mjassist.checks import brief as _brief
+from mjassist.checks import finite_array
 from mjassist.checks import real as _real
 from mjassist.datafile import data_path, load_npz, save_npz
 from mjassist.errors import DataFileError, InvalidArgumentError, InvalidTypeError, SimulationError
@@ -81,23 +82,16 @@ CONSISTENCY_TOLERANCE_M = 1e-6
 ASYMMETRY_TOLERANCE_M = 1e-3
 
 
-def _array(name: str, value: object, shape: tuple[int, ...]) -> FloatArray:
-    """``value`` as a finite float64 array of ``shape``; poses' quaternions must be unit."""
-    try:
-        arr = np.asarray(value)
-    except (TypeError, ValueError) as err:
-        raise InvalidTypeError(f"{name} must be an array of real numbers; got {_brief(value)}") from err
-    if arr.dtype.kind not in "iuf":
-        raise InvalidTypeError(f"{name} must be an array of real numbers; got dtype {arr.dtype}")
-    if arr.shape != shape:
-        raise InvalidArgumentError(f"{name} must have shape {shape}; got {arr.shape}")
-    arr = arr.astype(np.float64, copy=True)
-    if not np.all(np.isfinite(arr)):
-        raise InvalidArgumentError(f"{name} must be finite; got {_brief(arr.tolist())}")
-    if shape[-1:] == (7,):
+def finite_poses(name: str, value: object, shape: tuple[int | None, ...]) -> FloatArray:
+    """``value`` as a finite float64 array (a copy) whose shape fits ``shape`` (None: any
+    length); if its last dimension is 7 (poses), the quaternions must be unit and come back
+    canonical (w >= 0)."""
+    arr = finite_array(name, value, shape, copy=True)
+    if shape[-1:] == (7,) and arr.size:
         norm = np.linalg.norm(arr[..., 3:], axis=-1)
         if np.abs(norm - 1.0).max() > 1e-6:
-            raise InvalidArgumentError(f"{name} quaternions must be unit; got norms {norm.tolist()}")
+            bad = norm.ravel()[:4].tolist()
+            raise InvalidArgumentError(f"{name} quaternions must be unit; got norms {bad}")
         arr = np.concatenate([arr[..., :3], se3.quat_normalize(arr[..., 3:])], -1)
     return arr
 
@@ -149,7 +143,7 @@ class SpatialDemonstration:
             ("pad_poses", (2, 7)),
             ("pad_poses_in_box", (2, 7)),
         ):
-            object.__setattr__(self, key, _array(key, getattr(self, key), shape))
+            object.__setattr__(self, key, finite_poses(key, getattr(self, key), shape))
         if np.any(self.pad_half_size_m <= 0.0):
             raise InvalidArgumentError(f"pad_half_size_m must be > 0; got {self.pad_half_size_m.tolist()}")
         for axis, (v, (lo, hi)) in enumerate(zip(self.box_half_size_m, BOX_HALF_SIZE_RANGE_M, strict=True)):
@@ -182,7 +176,7 @@ class SpatialDemonstration:
 
     def pad_poses_on(self, box_pose: FloatArray) -> FloatArray:
         """(2, 7) the demonstrated pad poses re-attached to a box at world ``box_pose`` (7,)."""
-        return se3.compose(_array("box_pose", box_pose, (7,)), self.pad_poses_in_box)
+        return se3.compose(finite_poses("box_pose", box_pose, (7,)), self.pad_poses_in_box)
 
     def scene(self) -> SpatialScene:
         """The demonstration's scene rebuilt: the box alone on the table, settled."""

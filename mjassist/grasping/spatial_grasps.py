@@ -106,12 +106,5 @@ class SpatialGraspCandidate:
             "score": self.score,
             "method": self.method.value,
             "object_id": self.object_id,
-            "verification": None
-            if v is None
-            else {
-                "outcome": v.outcome.value,
-                "object_id": v.object_id,
-                "lift_m": v.lift_m,
-                "detail": v.detail,
-            },
+            "verification": None if v is None else v.to_dict(),
         }

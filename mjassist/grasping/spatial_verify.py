@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import logging
 import math
-import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -35,10 +34,12 @@ import mujoco
 import numpy as np
 
 from mjassist.arrays import FloatArray
+from mjassist.checks import real
 from mjassist.errors import InvalidArgumentError, InvalidTypeError, SimulationError
 from mjassist.geometry import se3
 from mjassist.grasping.grasps import PENETRATION_TOLERANCE_M, SWEEP_STEP_M, Outcome, Verification
 from mjassist.grasping.spatial_grasps import SpatialGraspCandidate
+from mjassist.grasping.verify import trapezoid
 from mjassist.scene.physics import check_health
 from mjassist.scene.spatial_scene import SpatialScene
 
@@ -63,33 +64,6 @@ SETTLE_AFTER_LIFT_S = 0.05  # after the lift path, so an object that is still sl
 HOLD_SINK_TOL_M = 5e-3  # a good hold sinks < 0.1 mm in 1 s (noslip); 5 mm means it is being lost
 HEALTH_EVERY = 10  # updates between health checks (0.1 s); every verdict checks as well
 _STOPPED_UPDATES = 3  # quiet updates in a row (30 ms) before the fingers count as stopped
-
-
-def _number(name: str, value: object, low: float, high: float, *, low_open: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise InvalidTypeError(f"{name} must be a real number; got {value!r} of type {type(value).__name__}")
-    v = float(value)
-    if not (math.isfinite(v) and (v > low if low_open else v >= low) and v <= high):
-        raise InvalidArgumentError(
-            f"{name} must be in {'(' if low_open else '['}{low}, {high}]; got {value!r}"
-        )
-    return v
-
-
-def _profile(t: float, distance: float, speed: float) -> tuple[float, float, float]:
-    """Trapezoidal speed: (distance travelled m, speed m/s, total duration s) at time ``t`` s."""
-    if distance <= 0.0:
-        return 0.0, 0.0, 0.0
-    v = min(speed, math.sqrt(ACCEL_MPS2 * distance))  # short strokes never reach full speed
-    ta = v / ACCEL_MPS2
-    total = distance / v + ta
-    if t >= total:
-        return distance, 0.0, total
-    if t < ta:
-        return 0.5 * ACCEL_MPS2 * t * t, ACCEL_MPS2 * t, total
-    if t > total - ta:
-        return distance - 0.5 * ACCEL_MPS2 * (total - t) ** 2, ACCEL_MPS2 * (total - t), total
-    return 0.5 * v * ta + v * (t - ta), v, total
 
 
 @dataclass(frozen=True)
@@ -163,11 +137,11 @@ class _Run:
 
         The velocity of each update is the profile's mean over it, so the mocap target lands on
         the profile exactly at every update's end."""
-        total = _profile(0.0, distance, self.opts.speed_mps)[2]
+        total = trapezoid(0.0, distance, self.opts.speed_mps, ACCEL_MPS2)[2]
         out = []
         for k in range(math.ceil((total + extra_s) / self.dt - 1e-9)):
-            s0 = _profile(k * self.dt, distance, self.opts.speed_mps)[0]
-            s1 = _profile((k + 1) * self.dt, distance, self.opts.speed_mps)[0]
+            s0 = trapezoid(k * self.dt, distance, self.opts.speed_mps, ACCEL_MPS2)[0]
+            s1 = trapezoid((k + 1) * self.dt, distance, self.opts.speed_mps, ACCEL_MPS2)[0]
             out.append(((s1 - s0) / self.dt * direction, s1))
         return out
 
@@ -312,12 +286,12 @@ def _options(
     if not isinstance(scene, SpatialScene):
         raise InvalidTypeError(f"scene must be an mjassist SpatialScene; got {type(scene).__name__}")
     return _Options(
-        pregrasp_m=_number("pregrasp_m", pregrasp_m, 0.0, 0.15),
-        lift_m=_number("lift_m", lift_m, 0.0, 0.2, low_open=True),
-        hold_s=_number("hold_s", hold_s, 0.0, 10.0),
-        speed_mps=_number("speed_mps", speed_mps, 0.0, scene.hand.max_speed_mps, low_open=True),
-        min_rise_fraction=_number("min_rise_fraction", min_rise_fraction, 0.0, 1.0, low_open=True),
-        tolerance_m=_number("penetration_tolerance_m", penetration_tolerance_m, 0.0, 0.1, low_open=True),
+        pregrasp_m=real("pregrasp_m", pregrasp_m, 0.0, 0.15),
+        lift_m=real("lift_m", lift_m, 0.0, 0.2, lo_open=True),
+        hold_s=real("hold_s", hold_s, 0.0, 10.0),
+        speed_mps=real("speed_mps", speed_mps, 0.0, scene.hand.max_speed_mps, lo_open=True),
+        min_rise_fraction=real("min_rise_fraction", min_rise_fraction, 0.0, 1.0, lo_open=True),
+        tolerance_m=real("penetration_tolerance_m", penetration_tolerance_m, 0.0, 0.1, lo_open=True),
     )
 
 

@@ -66,19 +66,22 @@ def _number(name: str, value: object, low: float, high: float, *, low_open: bool
     return v
 
 
-def _profile(t: float, distance: float, speed: float) -> tuple[float, float, float]:
-    """Trapezoidal velocity: (position m, velocity m/s, total duration s) at time ``t`` s."""
+def trapezoid(
+    t: float, distance: float, speed: float, accel: float = ACCEL_MPS2
+) -> tuple[float, float, float]:
+    """Trapezoidal velocity over ``distance`` m at cruise ``speed`` m/s with ramps of ``accel``
+    m/s^2: (position m, velocity m/s, total duration s) at time ``t`` s."""
     if distance <= 0.0:
         return 0.0, 0.0, 0.0
-    v = min(speed, math.sqrt(ACCEL_MPS2 * distance))  # short strokes never reach full speed
-    ta = v / ACCEL_MPS2
+    v = min(speed, math.sqrt(accel * distance))  # short strokes never reach full speed
+    ta = v / accel
     total = distance / v + ta
     if t >= total:
         return distance, 0.0, total
     if t < ta:
-        return 0.5 * ACCEL_MPS2 * t * t, ACCEL_MPS2 * t, total
+        return 0.5 * accel * t * t, accel * t, total
     if t > total - ta:
-        return distance - 0.5 * ACCEL_MPS2 * (total - t) ** 2, ACCEL_MPS2 * (total - t), total
+        return distance - 0.5 * accel * (total - t) ** 2, accel * (total - t), total
     return 0.5 * v * ta + v * (t - ta), v, total
 
 
@@ -120,14 +123,14 @@ class _Run:
     ) -> Iterator[tuple[bool, float, float]]:
         """Drive the TCP from ``start`` along unit ``direction``; after each update yield
         (path finished, reference distance along it m, TCP distance from the reference m)."""
-        total = _profile(0.0, distance, self.speed)[2]
+        total = trapezoid(0.0, distance, self.speed)[2]
         for k in range(math.ceil((total + extra_s) / self.dt)):
             t = k * self.dt
-            s = _profile(t, distance, self.speed)[0]
+            s = trapezoid(t, distance, self.speed)[0]
             # Feed forward the velocity mid-update plus the servo lag ahead: tracking within 0.2 mm.
-            v = _profile(t + 0.5 * self.dt + self.lag_s, distance, self.speed)[1]
+            v = trapezoid(t + 0.5 * self.dt + self.lag_s, distance, self.speed)[1]
             self.advance(start + s * direction, v * direction)
-            s = _profile(t + self.dt, distance, self.speed)[0]
+            s = trapezoid(t + self.dt, distance, self.speed)[0]
             tcp = self.data.qpos[self.g.qpos_adr[:2]]
             yield t + self.dt >= total, s, float(np.linalg.norm(tcp - start - s * direction))
 

@@ -123,6 +123,17 @@ def trial_blueprint(*, camera: bool = False) -> rrb.Blueprint:
     )
 
 
+def open_stream(path: Path, application_id: str, blueprint: rrb.Blueprint) -> rr.RecordingStream:
+    """A private recording stream saving to ``path`` (folders created) with ``blueprint``, on the
+    ``sim_time`` timeline only (wall-clock ``log_time`` and ``log_tick`` off)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    stream = rr.RecordingStream(application_id)
+    stream.set_log_time_enabled(False)
+    stream.set_log_tick_enabled(False)
+    stream.save(path, default_blueprint=blueprint)
+    return stream
+
+
 class TrialRecording:
     """A ``.rrd`` file being written by a private ``rerun.RecordingStream``; closing it flushes
     and disconnects, after which the file is complete. Folders are created.
@@ -135,11 +146,7 @@ class TrialRecording:
         if not isinstance(application_id, str) or not application_id:
             raise InvalidArgumentError(f"application_id must be a non-empty str; got {application_id!r}")
         self.path = _check_path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.stream = rr.RecordingStream(application_id)
-        self.stream.set_log_time_enabled(False)
-        self.stream.set_log_tick_enabled(False)
-        self.stream.save(self.path, default_blueprint=trial_blueprint(camera=camera))
+        self.stream = open_stream(self.path, application_id, trial_blueprint(camera=camera))
         self._open = True
 
     def __enter__(self) -> TrialRecording:

@@ -27,7 +27,7 @@ from mjassist.perception.features import SurfaceFeatures
 from mjassist.perception.surface3d import SpatialFeatures
 from mjassist.scene.scene import Scene
 from mjassist.scene.spatial_scene import TABLE_GEOM, SpatialScene
-from mjassist.viz.recording import FLOOR_HALF_WIDTH_M, THIN, TIMELINE, _check_path, _xy
+from mjassist.viz.recording import FLOOR_HALF_WIDTH_M, THIN, TIMELINE, _check_path, _xy, open_stream
 from mjassist.viz.render import NORMAL_TICK_M, SPATIAL_TICK_M, curvature_rgba, spatial_curvature_rgba
 
 POINT_RADIUS_M = 0.0012
@@ -63,12 +63,8 @@ class SceneRecording:
             raise InvalidTypeError(f"scene must be a Scene or SpatialScene; got {type(scene).__name__}")
         self.scene = scene
         self.path = _check_path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.stream = rr.RecordingStream(application_id)
-        self.stream.set_log_time_enabled(False)
-        self.stream.set_log_tick_enabled(False)
         spatial = isinstance(scene, SpatialScene)
-        self.stream.save(self.path, default_blueprint=scene_blueprint(spatial=spatial))
+        self.stream = open_stream(self.path, application_id, scene_blueprint(spatial=spatial))
         self.stream.send_recording_name(f"scene {scene.source}")
         self._open = True
 
