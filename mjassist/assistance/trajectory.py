@@ -108,7 +108,7 @@ class Rejection:
     reason: str
 
 
-def _polyline(vertices: FloatArray, step_m: float) -> tuple[FloatArray, FloatArray]:
+def polyline(vertices: FloatArray, step_m: float) -> tuple[FloatArray, FloatArray]:
     """Waypoints (n, 2) along ``vertices`` (k, 2): each leg sampled every ``step_m`` from its first
     vertex and ending exactly on its last (zero-length legs add none); and their arc lengths (n,), m."""
     seg = np.diff(vertices, axis=0)
@@ -167,7 +167,7 @@ class _Planner:
             z_via = min(max(skyline + SKYLINE_CLEARANCE_M + reach, pre[1]), self.z_max)
             lift = [np.array([start[0], z_via])] if start[1] < z_via else []
             corners = [t_start, *lift, np.array([pre[0], z_via]), t_pre, t_grasp]
-        xz, s = _polyline(np.array(corners), self.step)
+        xz, s = polyline(np.array(corners), self.step)
         at = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(corners, axis=0), axis=1))])
         # The arc-length window [s0, s1] over which theta and aperture go from start to grasp values.
         s0, s1 = 0.0, at[1] * (EARLY_FRACTION if kind is Schedule.EARLY else 1.0)
