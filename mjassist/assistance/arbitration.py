@@ -32,6 +32,7 @@ import numpy as np
 from mjassist.arrays import FloatArray
 from mjassist.assistance.intent import IntentEstimate, IntentMode
 from mjassist.assistance.lqr import GainTable
+from mjassist.assistance.spatial_trajectory import SpatialTrajectoryBank
 from mjassist.assistance.trajectory import TrajectoryBank
 from mjassist.checks import brief as _brief
 from mjassist.checks import real as _real
@@ -48,15 +49,17 @@ class ArbitrationSetup:
     ``gains``, ``pull`` in [0, MAX_PULL] (assistance strength), ``basin_m`` > 0 (m, the basin's
     width) and ``blend_margin`` >= 0 (the lead ``blend`` needs before it acts)."""
 
-    bank: TrajectoryBank
+    bank: TrajectoryBank | SpatialTrajectoryBank
     gains: GainTable
     pull: float = 1.0
     basin_m: float = 0.03
     blend_margin: float = 0.3
 
     def __post_init__(self) -> None:
-        if not isinstance(self.bank, TrajectoryBank):
-            raise InvalidTypeError(f"bank must be a TrajectoryBank; got {type(self.bank).__name__}")
+        if not isinstance(self.bank, TrajectoryBank | SpatialTrajectoryBank):
+            raise InvalidTypeError(
+                f"bank must be a TrajectoryBank or SpatialTrajectoryBank; got {type(self.bank).__name__}"
+            )
         if not isinstance(self.gains, GainTable):
             raise InvalidTypeError(f"gains must be a GainTable; got {type(self.gains).__name__}")
         object.__setattr__(self, "pull", _real("pull", self.pull, lo=0.0, hi=MAX_PULL))
@@ -172,7 +175,7 @@ class BayesArbitration(Arbitration):
         self._pull, self._basin_m = setup.pull, setup.basin_m
         # Gains at least as long as the bank (as the assistant solves them): steps to go never
         # pass the table's end, and np.minimum(steps, k_last) would change nothing.
-        self._clip_steps = self._k_last < setup.bank.states.shape[1] - 1
+        self._clip_steps = self._k_last < setup.bank.apertures.shape[1] - 1
 
     def arbitrate(
         self, velocity: FloatArray, est: IntentEstimate | None, selected: int

@@ -225,13 +225,13 @@ class SpatialGripperIndex:
 
         q_now = data.mocap_quat[self.mocap_id].copy()
         step = self.max_angular_speed_radps * dt
-        q_new = _turn_toward(q_now, q_goal, step)
-        q_new = _turn_toward(np.array(tcp[3:]), q_new, self.max_lead_rad)
+        q_new = turn_toward(q_now, q_goal, step)
+        q_new = turn_toward(np.array(tcp[3:]), q_new, self.max_lead_rad)
         data.mocap_quat[self.mocap_id] = _canonical(q_new)
         data.ctrl[self.aperture_actuator] = float(np.clip(a, *self.aperture_range_m))
 
 
-def _turn_toward(q_from: FloatArray, q_to: FloatArray, max_angle_rad: float) -> FloatArray:
+def turn_toward(q_from: FloatArray, q_to: FloatArray, max_angle_rad: float) -> FloatArray:
     """(4,) ``q_to``, or the rotation ``max_angle_rad`` of the short way from ``q_from`` toward
     it if that is farther: a slerp of single quaternions with MuJoCo's own quaternion functions
     (called every control step; the vectorised ``se3`` helpers cost ~1 ms a call here)."""
