@@ -19,17 +19,23 @@ def _no_held_out_scenes():
     process inherit the guard)."""
     from mjassist.experiment.seeds import TEST
     from mjassist.scene.scene import Scene
+    from mjassist.scene.spatial_scene import SpatialScene
 
-    original = Scene.__dict__["generate"]
+    originals = {kind: kind.__dict__["generate"] for kind in (Scene, SpatialScene)}
 
-    def guarded(cls, seed, *args, **kwargs):
-        if seed in TEST:
-            raise AssertionError(f"a test generated held-out scene {seed}: use development seeds")
-        return original.__func__(cls, seed, *args, **kwargs)
+    def guard(original):
+        def guarded(cls, seed, *args, **kwargs):
+            if seed in TEST:
+                raise AssertionError(f"a test generated held-out scene {seed}: use development seeds")
+            return original.__func__(cls, seed, *args, **kwargs)
 
-    Scene.generate = classmethod(guarded)
+        return classmethod(guarded)
+
+    for kind, original in originals.items():
+        kind.generate = guard(original)
     yield
-    Scene.generate = original
+    for kind, original in originals.items():
+        kind.generate = original
 
 
 @functools.cache

@@ -26,17 +26,12 @@ from mjassist.errors import InvalidArgumentError, InvalidTypeError, StudyFileErr
 from mjassist.experiment import results_file
 from mjassist.experiment.executors import Executor, worker_versions
 from mjassist.experiment.operators import (
-    LaggyPilot,
-    NoisyPilot,
     Operator,
-    ParticipantParams,
-    SimulatedParticipant,
-    scaled,
 )
 from mjassist.experiment.seeds import evaluation_seeds, parse_split
 from mjassist.experiment.setup import TrialSetup
 from mjassist.experiment.strict import StrictMetrics, strict_metrics
-from mjassist.experiment.trial import run_trial
+from mjassist.experiment.trial_worlds import trial_world
 from mjassist.names import (
     ABLATION_NAMES,
     DEFAULT_EVAL_MODES,
@@ -46,6 +41,7 @@ from mjassist.names import (
     MODES,
     Bank,
     Mode,
+    World,
 )
 
 CONFIG_FILE = "evaluation.json"
@@ -91,8 +87,10 @@ class EvaluationConfig:
     n_objects: int = 8
     timeout_s: float = 20.0
     seed: int = 0
+    world: str = World.PLANAR.value
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "world", World.parse(self.world).value)
         _int("scenes", self.scenes, 1, MAX_SCENES)
         _int("n_objects", self.n_objects, 1, MAX_OBJECTS)
         _int("seed", self.seed, 0, 2**31 - 1)
@@ -124,6 +122,8 @@ class EvaluationConfig:
         d = dataclasses.asdict(self)
         for k in ("modes", "operators", "ablations"):
             d[k] = list(d[k])
+        if self.world == World.PLANAR.value:  # planar runs' files stay as they were written
+            del d["world"]
         return d
 
 
@@ -142,22 +142,9 @@ def make_eval_operator(
     perception noise and delay scaled by ``noise`` and ``delay`` (``operators.scaled``)."""
     params_rng = np.random.default_rng([config.seed, scene, index])
     rng = np.random.default_rng([config.seed, scene, index, 1])
-    if name in ("participant", "noisy", "laggy"):
-        drawn = scaled(ParticipantParams.draw(params_rng), noise=noise, delay=delay)
-        person = SimulatedParticipant(drawn, rng, manual=manual)
-        if name == "noisy":
-            return NoisyPilot(person, rng)
-        return LaggyPilot(person, rng) if name == "laggy" else person
-    if name == "planner":
-        from mjassist.experiment.planner_operator import PathPlanningOperator, PlannerParams
-
-        planner = scaled(PlannerParams.draw(params_rng), noise=noise, delay=delay)
-        return PathPlanningOperator(planner, rng, manual=manual)
-    if name == "emg":
-        from mjassist.experiment.emg_operator import EmgOperator, EmgParams
-
-        return EmgOperator(scaled(EmgParams.draw(params_rng), noise=noise, delay=delay), rng, manual=manual)
-    raise InvalidArgumentError(f"unknown operator {name!r}; choose one of {list(EVAL_OPERATORS)}")
+    if name not in EVAL_OPERATORS:
+        raise InvalidArgumentError(f"unknown operator {name!r}; choose one of {list(EVAL_OPERATORS)}")
+    return trial_world(config.world).operator(name, params_rng, rng, manual, noise=noise, delay=delay)  # type: ignore[no-any-return]
 
 
 def _condition(config: EvaluationConfig, condition: str) -> tuple[str, dict[str, Any], Bank]:
@@ -171,10 +158,19 @@ def _condition(config: EvaluationConfig, condition: str) -> tuple[str, dict[str,
 
 def _verified_setup(setup: TrialSetup) -> TrialSetup:
     """The same scene, target and intended grasp with a bank of verified candidates only."""
-    from mjassist.assistance.plan import sense_and_plan
-    from mjassist.grasping.contact_model import ContactModel
+    from mjassist.experiment.spatial_setup import SpatialTrialSetup
 
-    _, plan = sense_and_plan(setup.scene, ContactModel.from_demo("pinch"), seed=setup.seed, verify=True)
+    if isinstance(setup, SpatialTrialSetup):
+        from mjassist.experiment.spatial_setup import sense_and_plan_spatial
+        from mjassist.grasping.spatial_contact_model import SpatialContactModel
+
+        contact = SpatialContactModel.from_demo("pinch")
+        _, plan = sense_and_plan_spatial(setup.scene, contact, seed=setup.seed, verify=True)  # type: ignore[arg-type]
+    else:
+        from mjassist.assistance.plan import sense_and_plan
+        from mjassist.grasping.contact_model import ContactModel
+
+        _, plan = sense_and_plan(setup.scene, ContactModel.from_demo("pinch"), seed=setup.seed, verify=True)  # type: ignore[assignment]
     want = setup.intended_pose
     intended = next(
         (k for k, g in enumerate(plan.bank.grasps) if np.array_equal(g.pose, want)),
@@ -182,7 +178,7 @@ def _verified_setup(setup: TrialSetup) -> TrialSetup:
     )
     if intended < 0:  # the operator's grasp held when it was chosen: it is verified here too
         raise StudyFileError(f"scene seed {setup.seed}: the intended grasp is missing from the verified bank")
-    return TrialSetup(setup.scene, setup.features, plan, setup.target_object, intended, setup.seed)
+    return type(setup)(setup.scene, setup.features, plan, setup.target_object, intended, setup.seed)  # type: ignore[arg-type]
 
 
 def run_scene(
@@ -199,8 +195,9 @@ def run_scene(
     (``setup`` if given: it must be ``TrialSetup.prepare`` of the scene's seed). A sweep adds
     Assistant ``options`` to every condition's and scales the operators' ``noise`` and ``delay``."""
     seed = config.seeds[scene]
+    world = trial_world(config.world)
     if setup is None:
-        setup = TrialSetup.prepare(seed, config.n_objects)
+        setup = world.prepare(seed, config.n_objects)
     verified: TrialSetup | None = None
     rows = []
     for name, condition in todo:
@@ -213,7 +210,7 @@ def run_scene(
         manual = mode == Mode.MANUAL.value
         operator = make_eval_operator(name, scene, index, config, manual, noise=noise, delay=delay)
         assistant_options = {**(options or {}), **condition_options}
-        log_ = run_trial(trial_setup, mode, operator, timeout_s=config.timeout_s, **assistant_options)
+        log_ = world.run(trial_setup, mode, operator, timeout_s=config.timeout_s, **assistant_options)
         m = strict_metrics(log_)
         rows.append(
             {

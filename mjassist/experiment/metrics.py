@@ -17,9 +17,10 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from mjassist.experiment.operators import STOP
+from mjassist.experiment.strict import grasp_angle_rad
 from mjassist.experiment.trial_log import TrialLog
 from mjassist.geometry import se2
-from mjassist.geometry.space import SE2
+from mjassist.geometry.space import SE2, SE3
 
 OUTCOMES = ("success", "failed_grasp", "timeout")
 
@@ -52,8 +53,12 @@ def metrics(log: TrialLog) -> TrialMetrics:
     pressed = np.flatnonzero(log.key != STOP)
     first = int(pressed[0]) if len(pressed) else 0
     tcp = log.tcp_pose[end]
-    position_mm = 1e3 * float(SE2.translation_distance(tcp, log.intended_pose))
-    turn_rad = se2.wrap_angle_scalar(float(SE2.angle(tcp) - SE2.angle(log.intended_pose)))
+    if tcp.shape == (3,):
+        position_mm = 1e3 * float(SE2.translation_distance(tcp, log.intended_pose))
+        turn_rad = se2.wrap_angle_scalar(float(SE2.angle(tcp) - SE2.angle(log.intended_pose)))
+    else:  # the spatial world: as the strict metrics measure it
+        position_mm = 1e3 * float(SE3.translation_distance(tcp, log.intended_pose))
+        turn_rad = grasp_angle_rad(tcp, log.intended_pose)
     angle_deg = float(np.degrees(abs(turn_rad)))
     keys = log.key[: end + 1]
     presses = int(np.sum((keys != STOP) & (keys != np.r_[STOP, keys[:-1]])))

@@ -11,7 +11,8 @@
   a moment after the lift, any candidate, neighbours ignored): the rule results were first
   reported on, kept so that the difference shows.
 - ``position_error_mm`` / ``orientation_error_deg``: the TCP at the close against the intended
-  grasp, for every trial that closed (NaN otherwise).
+  grasp, for every trial that closed (NaN otherwise); in the spatial world the 3D distance and
+  the rotation angle under the parallel gripper's half-turn symmetry about its approach axis.
 - ``time_to_success_s``: from the first input to the close for a grasp success; the trial's
   timeout for any other trial (censored). ``execution_time_s``: first input to the close, NaN if
   it never closed.
@@ -31,7 +32,7 @@ from mjassist.errors import InvalidArgumentError
 from mjassist.experiment.operators import STOP
 from mjassist.experiment.phases import TRIAL_PHASES
 from mjassist.experiment.trial_log import TrialLog
-from mjassist.geometry.space import SE2
+from mjassist.geometry.space import SE2, SE3, PoseSpace
 
 MIN_HELD_S = 1.0
 DISPLACEMENT_LIMIT_M = 0.010
@@ -85,8 +86,8 @@ def strict_metrics(log: TrialLog) -> StrictMetrics:
     object_success = close_i is not None and tidy and held_s >= MIN_HELD_S - 1e-9
     if close_i is not None:
         tcp = log.tcp_pose[close_i]
-        position_m = float(SE2.translation_distance(tcp, log.intended_pose))
-        angle_rad = abs(float(SE2.rotation_distance(tcp, log.intended_pose)))
+        position_m = float(_space(log).translation_distance(tcp, log.intended_pose))
+        angle_rad = abs(float(grasp_angle_rad(tcp, log.intended_pose)))
     else:
         position_m = angle_rad = math.nan
     grasp_success = bool(
@@ -114,6 +115,21 @@ def strict_metrics(log: TrialLog) -> StrictMetrics:
     )
 
 
+def _space(log: TrialLog) -> PoseSpace:
+    """The pose space of the log's world: SE(2) poses (3,) in the plane, SE(3) poses (7,) in space."""
+    return SE2 if log.intended_pose.shape == (3,) else SE3
+
+
+def grasp_angle_rad(tcp: np.ndarray, intended: np.ndarray) -> float:
+    """Orientation error (rad) to the intended grasp; in space under the parallel gripper's
+    symmetry (turned by pi about its approach axis, it is the same grasp with the pads swapped)."""
+    if tcp.shape == (3,):
+        return float(SE2.rotation_distance(tcp, intended))
+    from mjassist.grasping.spatial_filters import symmetric_rotation_distance
+
+    return float(symmetric_rotation_distance(tcp, intended))
+
+
 def _reach_end(log: TrialLog) -> int:
     """The last step of the reach: before a timeout event, or the last step."""
     timeouts = log.events_of("timeout")
@@ -135,17 +151,18 @@ def _disturbance(log: TrialLog, end: int) -> tuple[float, float]:
     others = [k for k in range(log.object_pose.shape[1]) if k != log.target_object]
     if not others:
         return 0.0, 0.0
-    poses = log.object_pose[: end + 1, others]  # (t, k, 3)
+    poses = log.object_pose[: end + 1, others]  # (t, k, 3) or (t, k, 7)
     start = poses[:1]
-    moved = SE2.translation_distance(poses, start)
-    turned = np.abs(SE2.rotation_distance(poses, start))
+    space = _space(log)
+    moved = space.translation_distance(poses, start)
+    turned = np.abs(space.rotation_distance(poses, start))
     return float(np.max(moved)), float(np.max(turned))
 
 
 def _held_s(log: TrialLog, close_i: int) -> float:
     """How long (s) the target has been lifted at the end of the log: the last unbroken run of
     steps after the close with it at least the success rise above its height at the close."""
-    z = SE2.translation(log.object_pose[close_i:, log.target_object])[:, -1]
+    z = _space(log).translation(log.object_pose[close_i:, log.target_object])[:, -1]
     lifted = z - z[0] >= TRIAL_PHASES.success_rise_m
     if not lifted[-1]:
         return 0.0

@@ -23,18 +23,13 @@ from mjassist.experiment import results_file
 from mjassist.experiment.executors import Executor, worker_versions
 from mjassist.experiment.metrics import metrics
 from mjassist.experiment.operators import (
-    GoalSwitchingOperator,
-    LaggyPilot,
-    NoisyPilot,
     Operator,
     ParticipantParams,
-    ScriptedOperator,
-    SimulatedParticipant,
 )
 from mjassist.experiment.seeds import DEV_EVALUATION_START
 from mjassist.experiment.setup import TrialSetup
-from mjassist.experiment.trial import run_trial
-from mjassist.names import DEFAULT_MODES, MAX_OBJECTS, MODES, OPERATORS, Bank, Mode, parse_bank
+from mjassist.experiment.trial_worlds import trial_world
+from mjassist.names import DEFAULT_MODES, MAX_OBJECTS, MODES, OPERATORS, Bank, Mode, World, parse_bank
 
 __all__ = ["COLUMNS", "DEFAULT_MODES", "OPERATORS", "StudyConfig", "read_rows", "run_block", "run_study"]
 
@@ -91,8 +86,10 @@ class StudyConfig:
     scene_file: str | None = None
     scene_sha256: str | None = None
     bank: str = Bank.GENERATED.value
+    world: str = World.PLANAR.value
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "world", World.parse(self.world).value)
         _int_field("participants", self.participants, 1, MAX_PARTICIPANTS)
         _int_field("trials", self.trials, 1, MAX_TRIALS)
         _int_field("n_objects", self.n_objects, 1, MAX_OBJECTS)
@@ -124,6 +121,8 @@ class StudyConfig:
     def as_dict(self) -> dict[str, object]:
         d = dataclasses.asdict(self)
         d["modes"] = list(self.modes)
+        if self.world == World.PLANAR.value:  # planar runs' files stay as they were written
+            del d["world"]
         return d
 
 
@@ -132,48 +131,44 @@ def _sha256(path: Path) -> str:
 
 
 def make_operator(
-    name: str, setup: TrialSetup, mode: str, params: ParticipantParams, rng: np.random.Generator
+    name: str,
+    setup: TrialSetup,
+    mode: str,
+    params: ParticipantParams,
+    rng: np.random.Generator,
+    world: World | str = World.PLANAR,
 ) -> Operator:
-    """An operator by name (``OPERATORS``) for one trial; manual mode turns and closes itself."""
+    """An operator by name (``OPERATORS``) for one trial of ``world``; manual mode turns and
+    closes itself."""
+    if name not in OPERATORS:
+        raise InvalidArgumentError(f"unknown operator {name!r}; choose one of {list(OPERATORS)}")
     manual = mode == Mode.MANUAL.value
-    if name == "participant":
-        return SimulatedParticipant(params, rng, manual=manual)
-    if name == "scripted":
-        return ScriptedOperator()
-    if name == "noisy":
-        return NoisyPilot(SimulatedParticipant(params, rng, manual=manual), rng)
-    if name == "laggy":
-        return LaggyPilot(SimulatedParticipant(params, rng, manual=manual), rng)
-    if name == "switching":
-        others = [k for k, g in enumerate(setup.plan.bank.grasps) if g.object_id != setup.target_object]
-        second = setup.plan.bank.grasps[others[0]].pose if others else setup.intended_pose
-        return GoalSwitchingOperator(
-            SimulatedParticipant(params, rng, manual=manual), second, switch_at_s=1.0
-        )
-    raise InvalidArgumentError(f"unknown operator {name!r}; choose one of {list(OPERATORS)}")
+    return trial_world(world).operator(name, rng, rng, manual, setup=setup, params=params)  # type: ignore[no-any-return]
 
 
 @functools.lru_cache(maxsize=2)
-def _planned_scene(path: str, sha256: str, seed: int, bank: str) -> TrialSetup:
+def _planned_scene(
+    path: str, sha256: str, seed: int, bank: str, world: str = World.PLANAR.value
+) -> TrialSetup:
     """A user scene, sensed and planned once per process (the file's hash keys the cache and is
     checked against the file this process reads)."""
-    from mjassist.scene.scene import Scene
-
     if _sha256(Path(path)) != sha256:  # a worker elsewhere may see another file at this path
         raise StudyFileError(
             f"scene file {path} is not the study's (its SHA-256 differs from study.json's); give every "
             "worker the same file at that path"
         )
-    return TrialSetup.prepare(seed, scene=Scene.from_mjcf(path), bank=bank)
+    stages = trial_world(world)
+    return stages.prepare(seed, scene=stages.load_scene(path), bank=bank)
 
 
 def setup_for(config: StudyConfig, participant: int, trial: int) -> TrialSetup:
     """The setup every mode of one (participant, trial) shares."""
     seed = config.scene_seed(participant, trial)
+    stages = trial_world(config.world)
     if config.scene_file is None:
-        return TrialSetup.prepare(seed, config.n_objects, bank=config.bank)
-    base = _planned_scene(config.scene_file, str(config.scene_sha256), config.seed, config.bank)
-    return TrialSetup.from_plan(base.scene, base.features, base.plan, seed)
+        return stages.prepare(seed, config.n_objects, bank=config.bank)
+    base = _planned_scene(config.scene_file, str(config.scene_sha256), config.seed, config.bank, config.world)
+    return stages.from_plan(base.scene, base.features, base.plan, seed)
 
 
 def run_block(
@@ -185,8 +180,8 @@ def run_block(
     rows = []
     for mode in modes:
         rng = np.random.default_rng([config.seed, participant, trial])
-        operator = make_operator(config.operator, setup, mode, params, rng)
-        m = metrics(run_trial(setup, mode, operator, timeout_s=config.timeout_s))
+        operator = make_operator(config.operator, setup, mode, params, rng, config.world)
+        m = metrics(trial_world(config.world).run(setup, mode, operator, timeout_s=config.timeout_s))
         rows.append(
             {
                 "participant": participant,

@@ -250,6 +250,11 @@ class Recorder:
         def arr(x: list[FloatArray], shape: tuple[int, ...]) -> FloatArray:
             return np.array(x, float).reshape(len(x), *shape)
 
+        # A pose of the setup's world: (x, z, theta) in the plane, (x, y, z, q) in space; the
+        # input is a velocity of its translation, the command adds the orientation and aperture.
+        pose_w = len(setup.intended_pose)
+        user_w, command_w = (2, 4) if pose_w == 3 else (3, 8)
+
         return TrialLog(
             scene=setup.scene,
             features=setup.features,
@@ -262,16 +267,16 @@ class Recorder:
             dt_s=dt,
             time_s=np.array(self.time),
             qpos=arr(self.qpos, (setup.scene.model.nq,)),
-            tcp_pose=arr(self.tcp, (3,)),
+            tcp_pose=arr(self.tcp, (pose_w,)),
             aperture_m=np.array(self.aperture),
             key=np.array(self.key, np.int64),
-            user_velocity=arr(self.user, (2,)),
-            command=arr(self.command, (4,)),
+            user_velocity=arr(self.user, (user_w,)),
+            command=arr(self.command, (command_w,)),
             selected=np.array(self.selected, np.int64),
             weight=np.array(self.weight),
             costs=arr(self.costs, (m,)),
             belief=arr(self.belief, (m,)),
             events=tuple(self.events),
-            object_pose=arr(self.object_pose, (len(setup.scene.objects), 3)),
+            object_pose=arr(self.object_pose, (len(setup.scene.objects), pose_w)),
             timeout_s=float(timeout_s),
         )
