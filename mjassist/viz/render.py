@@ -101,7 +101,7 @@ class SceneDrawer:
         if geom is not None:
             mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_LINE, 2.0, a, b)
 
-    def _polyline(
+    def polyline(
         self, points_xz: NDArray[np.float64], rgba: ArrayLike, width: float = 2.0, *, y_m: float = OVERLAY_Y_M
     ) -> None:
         """Line segments through ``points_xz`` (k, 2) world (x, z) m at depth ``y_m``; ``width`` px."""
@@ -127,7 +127,7 @@ class SceneDrawer:
     ) -> None:
         """A polyline through ``points_xz`` (k, 2) world (x, z) m, ``width`` px, closed if asked."""
         pts = np.asarray(points_xz, float)
-        self._polyline(np.vstack([pts, pts[:1]]) if closed and len(pts) > 2 else pts, rgba, width, y_m=y_m)
+        self.polyline(np.vstack([pts, pts[:1]]) if closed and len(pts) > 2 else pts, rgba, width, y_m=y_m)
 
     def draw_arrow(
         self,
@@ -167,6 +167,61 @@ class SceneDrawer:
                     geom.mat[:] = R
                     geom.castshadow = 0
 
+    # -- Spatial primitives (world frame, m): used by ``spatial_video``; the planar ones are above. --
+
+    def draw_polyline3d(self, points: ArrayLike, rgba: ArrayLike, width: float = 2.0) -> None:
+        """Line segments through ``points`` (k, 3) world m, ``width`` px wide."""
+        for a, b in itertools.pairwise(np.asarray(points, float)):
+            geom = self._add(mujoco.mjtGeom.mjGEOM_LINE, [1, 0, 0], a, rgba)
+            if geom is not None:
+                mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_LINE, width, a, b)
+
+    def draw_arrow3d(
+        self, start: ArrayLike, end: ArrayLike, rgba: ArrayLike, radius_m: float = 0.002
+    ) -> None:
+        """A shaded arrow from ``start`` to ``end`` (3,) world m, shaft radius ``radius_m``."""
+        a, b = np.asarray(start, float), np.asarray(end, float)
+        geom = self._add(mujoco.mjtGeom.mjGEOM_ARROW, [radius_m, radius_m, 1.0], a, rgba)
+        if geom is not None:
+            mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_ARROW, radius_m, a, b)
+            geom.emission = 0.4  # stays bright whatever the lighting
+            geom.castshadow = 0  # an overlay, not a thing in the scene
+
+    def draw_sphere(self, centre: ArrayLike, radius_m: float, rgba: ArrayLike) -> None:
+        """A marker sphere at ``centre`` (3,) world m that casts no shadow."""
+        geom = self._add(mujoco.mjtGeom.mjGEOM_SPHERE, [radius_m, 0, 0], centre, rgba)
+        if geom is not None:
+            geom.emission = 0.3
+            geom.castshadow = 0
+
+    def draw_spatial_hand(
+        self,
+        pose: ArrayLike,
+        aperture_m: float,
+        hand: SpatialHand,
+        rgba: ArrayLike,
+        *,
+        wireframe: bool = False,
+        width: float = 2.0,
+    ) -> None:
+        """One spatial hand at TCP ``pose`` (7,) with its pads ``aperture_m`` apart, in one colour:
+        its boxes (``spatial_hand_boxes``) solid, or their 12 edges as ``width`` px lines."""
+        pose = np.asarray(pose, float)
+        R = se3.matrix_from_quat(pose[3:])
+        corners = np.array(list(itertools.product((-1.0, 1.0), repeat=3)))  # (8, 3), index = 4x + 2y + z
+        edges = [(i, j) for i in range(8) for j in range(i + 1, 8) if bin(i ^ j).count("1") == 1]
+        for centre_tcp, half in spatial_hand_boxes(hand, aperture_m):
+            centre = pose[:3] + R @ centre_tcp
+            if not wireframe:
+                geom = self._add(mujoco.mjtGeom.mjGEOM_BOX, half, centre, rgba)
+                if geom is not None:
+                    geom.mat[:] = R
+                    geom.castshadow = 0
+                continue
+            world = centre + (corners * np.asarray(half)) @ R.T
+            for i, j in edges:
+                self.draw_polyline3d(world[[i, j]], rgba, width)
+
     def draw_grasps(self, grasps: Sequence[GraspCandidate]) -> None:
         """Each candidate as the outline of its open gripper (``candidate.hand``) at its grasp pose
         (palm, fingers, fingertips), best drawn last so it stays on top, coloured by ``grasp_rgba``."""
@@ -174,12 +229,13 @@ class SceneDrawer:
         for rank in reversed(range(n)):
             c = grasps[rank]
             for outline in gripper_outline(c.pose, c.open_aperture_m, hand=c.hand):
-                self._polyline(outline, grasp_rgba(c, rank, n), width=3.0 if rank == 0 else 1.5)
+                self.polyline(outline, grasp_rgba(c, rank, n), width=3.0 if rank == 0 else 1.5)
 
 
 class SceneRenderer(SceneDrawer):
     """Context-managed offscreen renderer of a scene of either world from one of its cameras
-    (default ``front`` for planar scenes, ``overview`` for spatial ones).
+    (default ``front`` for planar scenes, ``overview`` for spatial ones) or a free
+    ``mujoco.MjvCamera``.
 
     >>> with SceneRenderer(scene, width=640, height=480) as r:
     ...     rgb = r.render(data, features=features)   # (480, 640, 3) uint8
@@ -194,7 +250,7 @@ class SceneRenderer(SceneDrawer):
         *,
         width: int = 640,
         height: int = 480,
-        camera: str | None = None,
+        camera: str | mujoco.MjvCamera | None = None,
         shadows: bool = True,
     ) -> None:
         if camera is None:
@@ -204,7 +260,9 @@ class SceneRenderer(SceneDrawer):
             raise InvalidArgumentError(
                 f"frame {width}x{height} must be between 16x16 and the model's offscreen buffer {offw}x{offh}"
             )
-        if mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
+        if isinstance(camera, mujoco.MjvCamera):
+            pass  # a free camera (e.g. ``spatial_video.framing_camera``): nothing to look up
+        elif mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
             cams = [scene.model.camera(i).name for i in range(scene.model.ncam)]
             raise InvalidArgumentError(f"no camera {camera!r}; the scene has {cams}")
         self.scene, self.camera = scene, camera
