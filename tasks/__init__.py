@@ -10,7 +10,8 @@ without a display; importing mjassist changes no environment)::
     time_step = env.reset()
     pixels = env.physics.render(240, 320, camera_id="front")
 
-Domains: ``planar_grasp`` (tasks ``manual``, ``assisted``, ``grasp_target``; see its module).
+Domains: ``planar_grasp`` and ``spatial_grasp`` (its SE(3) counterpart), each with tasks
+``manual``, ``assisted``, ``grasp_target`` (see their modules).
 ``ALL_TASKS`` holds every (domain, task) pair; ``BENCHMARKING``, ``EASY``, ``HARD`` and
 ``ASSISTED`` the pairs with that tag; ``TASKS_BY_DOMAIN`` maps a domain to its task names.
 """
@@ -24,9 +25,9 @@ from typing import Any
 
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
 
-from . import planar_grasp
+from . import planar_grasp, spatial_grasp
 
-_DOMAINS: dict[str, ModuleType] = {"planar_grasp": planar_grasp}
+_DOMAINS: dict[str, ModuleType] = {"planar_grasp": planar_grasp, "spatial_grasp": spatial_grasp}
 
 
 def _get_tasks(tag: str | None) -> tuple[tuple[str, str], ...]:
@@ -92,4 +93,14 @@ def load(
     return env
 
 
-__all__ = ["ALL_TASKS", "ASSISTED", "BENCHMARKING", "EASY", "HARD", "TASKS_BY_DOMAIN", "load", "planar_grasp"]
+__all__ = [
+    "ALL_TASKS",
+    "ASSISTED",
+    "BENCHMARKING",
+    "EASY",
+    "HARD",
+    "TASKS_BY_DOMAIN",
+    "load",
+    "planar_grasp",
+    "spatial_grasp",
+]

@@ -30,7 +30,9 @@ RandomPolicy, ScriptedPolicy = planar_grasp.RandomPolicy, planar_grasp.ScriptedP
 
 SMALL = {"n_objects": 3, "n_samples": 200}  # fewer grasp samples: setup ~0.25 s, not ~0.6 s
 SHORT_S = 0.4  # 10 control steps
-TASKS = [pytest.param(d, t, id=f"{d}-{t}") for d, t in tasks.ALL_TASKS]
+# The planar domain's pairs (spatial_grasp has its own checks: tests/test_spatial_tasks.py).
+PLANAR_TASKS = tuple(("planar_grasp", t) for t in tasks.TASKS_BY_DOMAIN["planar_grasp"])
+TASKS = [pytest.param(d, t, id=f"{d}-{t}") for d, t in PLANAR_TASKS]
 
 # Observations that are the plan's, constant within an episode: they must change between episodes.
 STATIC = {"candidate_poses", "candidate_apertures", "target_grasp"}
@@ -84,7 +86,7 @@ def _conformance_case(task: str) -> type:
     return Conformance
 
 
-for _domain, _task in tasks.ALL_TASKS:
+for _domain, _task in PLANAR_TASKS:
     globals()[f"TestConformance_{_task}"] = _conformance_case(_task)
 
 
@@ -93,14 +95,12 @@ for _domain, _task in tasks.ALL_TASKS:
 
 def test_registry_is_importable_from_the_package() -> None:
     assert tasks.__name__ == "mjassist.tasks" and planar_grasp.__name__ == "mjassist.tasks.planar_grasp"
-    assert tasks.ALL_TASKS == (
-        ("planar_grasp", "manual"),
-        ("planar_grasp", "assisted"),
-        ("planar_grasp", "grasp_target"),
-    )
+    names = ("manual", "assisted", "grasp_target")
+    assert tuple(("planar_grasp", t) for t in names) == PLANAR_TASKS
+    assert PLANAR_TASKS + tuple(("spatial_grasp", t) for t in names) == tasks.ALL_TASKS
     assert sum(len(t) for t in tasks.TASKS_BY_DOMAIN.values()) == len(tasks.ALL_TASKS)
     assert set(tasks.BENCHMARKING) | set(tasks.EASY) | set(tasks.HARD) == set(tasks.ALL_TASKS)
-    assert set(tasks.ASSISTED) == {("planar_grasp", "assisted"), ("planar_grasp", "grasp_target")}
+    assert set(tasks.ASSISTED) == {(d, t) for d in ("planar_grasp", "spatial_grasp") for t in names[1:]}
 
 
 def test_unknown_names_raise_listing_the_valid_ones() -> None:

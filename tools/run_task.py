@@ -3,7 +3,8 @@
     python tools/run_task.py --task assisted --policy scripted --episodes 2
     python tools/run_task.py --task manual --policy random --seed 3 --time-limit 5
 
-Renders ``env.physics.render`` offscreen (camera ``front`` by default) every control step into
+Renders ``env.physics.render`` offscreen (the domain's ``DEFAULT_CAMERA`` by default: ``front``
+planar, ``overview`` spatial) every control step into
 ``<out>/<domain>_<task>_<policy>.mp4`` (default ``out/run_task/``) at real time, and prints one
 JSON line per episode (steps, return, success and the step it came at, setup time) and a summary.
 Success is absorbing (the episode runs on to its time limit, paying 1 a step). Bad settings print
@@ -45,7 +46,7 @@ def parse_args() -> argparse.Namespace:
     p.add_argument("--samples", type=int, default=None, help="grasp samples per scene (task default: 2000)")
     p.add_argument("--width", type=int, default=640)
     p.add_argument("--height", type=int, default=480)
-    p.add_argument("--camera", default="front")
+    p.add_argument("--camera", default=None, help="camera name (default: the domain's DEFAULT_CAMERA)")
     p.add_argument("--out", type=Path, default=Path("out/run_task"))
     return p.parse_args()
 
@@ -69,7 +70,8 @@ def main() -> None:
     except MjassistError as err:
         print(f"run_task: error: {err}", file=sys.stderr)
         sys.exit(2)
-    pg = tasks.planar_grasp
+    pg = getattr(tasks, args.domain)
+    camera = args.camera if args.camera is not None else getattr(pg, "DEFAULT_CAMERA", "front")
     policy = (
         pg.ScriptedPolicy(env) if args.policy == "scripted" else pg.RandomPolicy(env.action_spec(), args.seed)
     )
@@ -80,13 +82,13 @@ def main() -> None:
     with Mp4Writer(path, width=args.width, height=args.height, fps=fps) as video:
         for i in range(args.episodes):
             time_step, ret, steps, success_step = env.reset(), 0.0, 0, None
-            video.write(env.physics.render(args.height, args.width, camera_id=args.camera))
+            video.write(env.physics.render(args.height, args.width, camera_id=camera))
             while not time_step.last():
                 time_step = env.step(policy(time_step))
                 ret, steps = ret + float(time_step.reward), steps + 1
                 if success_step is None and env.task.succeeded:
                     success_step = steps
-                video.write(env.physics.render(args.height, args.width, camera_id=args.camera))
+                video.write(env.physics.render(args.height, args.width, camera_id=camera))
             ep = env.task.episode
             record = {
                 "episode": i,
