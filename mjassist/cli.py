@@ -278,8 +278,8 @@ def _planar_only(args: argparse.Namespace) -> None:
     if getattr(args, "world", "planar") != "planar":
         raise NotSupportedError(
             f"'mjassist {args.command} --world {args.world}' is not supported yet: the spatial world "
-            "has scenes, sensing and grasps ('mjassist scene|grasps --world spatial'); its assistance "
-            "and trials come next (see docs/spatial.md); use --world planar"
+            "has scenes, grasps, trials, studies and evaluations ('mjassist scene|grasps|demo|trial|"
+            "study|evaluate --world spatial'; see docs/spatial.md); use --world planar"
         )
 
 
@@ -447,35 +447,35 @@ def cmd_trial(args: argparse.Namespace, outputs: Outputs) -> int:
 
     from mjassist.experiment.metrics import metrics
     from mjassist.experiment.operators import ParticipantParams
-    from mjassist.experiment.setup import TrialSetup
     from mjassist.experiment.study import make_operator
-    from mjassist.experiment.trial import run_trial
+    from mjassist.experiment.trial_worlds import trial_world
     from mjassist.outputs import atomic_path, check_out_dir, write_json
 
-    _planar_only(args)
     if args.video:
         _even_size(args)
     out = check_out_dir(args.out if args.out is not None else Path(f"out/{args.command}"))
+    stages = trial_world(args.world)
     if args.scene is not None:
-        setup = TrialSetup.prepare(args.seed, target=args.target, scene=load_scene(args))
+        setup = stages.prepare(args.seed, target=args.target, scene=load_scene(args))
     else:
-        setup = TrialSetup.prepare(args.seed, args.objects, target=args.target)
+        setup = stages.prepare(args.seed, args.objects, target=args.target)
     params = ParticipantParams.draw(np.random.default_rng([0, args.participant]))
-    operator = make_operator(args.operator, setup, args.mode, params, np.random.default_rng(args.participant))
-    log = run_trial(setup, args.mode, operator, timeout_s=args.timeout)
+    rng = np.random.default_rng(args.participant)
+    operator = make_operator(args.operator, setup, args.mode, params, rng, args.world)
+    log = stages.run(setup, args.mode, operator, timeout_s=args.timeout)
     m = metrics(log)
     written = [outputs.add(write_json(out / "trial.json", _trial_report(log, m, args)))]
     if args.video:
-        from mjassist.viz.video import render_trial
+        from mjassist.viz.trial_media import write_trial_video
 
         with atomic_path(out / "trial.mp4") as tmp:
-            render_trial(log, tmp, width=args.width, height=args.height)
+            write_trial_video(log, tmp, width=args.width, height=args.height)
         written.append(outputs.add(out / "trial.mp4"))
     if args.rerun:
-        from mjassist.viz.recording import record_trial
+        from mjassist.viz.trial_media import write_trial_recording
 
         with atomic_path(out / "trial.rrd") as tmp:
-            record_trial(log, tmp)
+            write_trial_recording(log, tmp)
         written.append(outputs.add(out / "trial.rrd"))
     verdict = "succeeded" if m.success else f"failed ({m.outcome})"
     print(
@@ -531,7 +531,6 @@ def cmd_study(args: argparse.Namespace, outputs: Outputs) -> int:
     from mjassist.experiment.report import format_table
     from mjassist.experiment.study import StudyConfig, run_study
 
-    _planar_only(args)
     config = StudyConfig(
         participants=args.participants,
         trials=args.trials,
@@ -543,6 +542,7 @@ def cmd_study(args: argparse.Namespace, outputs: Outputs) -> int:
         # Absolute: the workers of a cluster read it too (and check its hash).
         scene_file=str(args.scene.resolve()) if args.scene is not None else None,
         bank=args.bank,
+        world=args.world,
     )
     files = ("study.json", "trials.csv", "summary.json", "accuracy.png", "time.png")
     summary, out, _ = _run_rows(
@@ -561,7 +561,6 @@ def cmd_study(args: argparse.Namespace, outputs: Outputs) -> int:
 def cmd_evaluate(args: argparse.Namespace, outputs: Outputs) -> int:
     from mjassist.experiment.evaluation import EvaluationConfig, run_evaluation
 
-    _planar_only(args)
     config = EvaluationConfig(
         scenes=args.scenes,
         split=args.split,
@@ -572,6 +571,7 @@ def cmd_evaluate(args: argparse.Namespace, outputs: Outputs) -> int:
         n_objects=args.objects,
         timeout_s=args.timeout,
         seed=args.seed,
+        world=args.world,
     )
     files = ("evaluation.json", "trials.csv", "summary.json", "report.md")
     summary, out, took_s = _run_rows(
@@ -623,9 +623,11 @@ def cmd_sweep(args: argparse.Namespace, outputs: Outputs) -> int:
 def cmd_teleop(args: argparse.Namespace, outputs: Outputs) -> int:
     from mjassist.experiment.metrics import metrics
     from mjassist.outputs import check_out_dir
-    from mjassist.teleop.session import run_teleop
 
-    _planar_only(args)
+    if args.world == "spatial":
+        from mjassist.teleop.spatial_session import run_spatial_teleop as run_teleop
+    else:
+        from mjassist.teleop.session import run_teleop
     _even_size(args)
     for path in (args.rerun, args.video, args.state_log):
         if path is not None:
@@ -667,9 +669,10 @@ class _VersionAction(argparse.Action):
 
 
 def _keymap_epilog() -> str:
+    from mjassist.teleop.spatial_trial import spatial_keymap_text
     from mjassist.teleop.trial import keymap_text
 
-    return keymap_text()
+    return f"Keys (--world planar):\n{keymap_text()}\n\nKeys (--world spatial):\n{spatial_keymap_text()}"
 
 
 def _add_ablation_options(p: argparse.ArgumentParser) -> None:

@@ -3,6 +3,7 @@ and the one-line refusal of commands the spatial world does not support yet."""
 
 from __future__ import annotations
 
+import json
 from collections import defaultdict
 from pathlib import Path
 
@@ -130,17 +131,20 @@ def test_scene_command_writes_image_mjcf_features_and_recording(tmp_path: Path, 
     assert (tmp_path / world / "scene.rrd").stat().st_size > 0
 
 
-@pytest.mark.parametrize("command", ["trial", "demo", "study", "evaluate", "sweep", "teleop"])
-def test_commands_not_yet_spatial_refuse_in_one_line(capsys, command: str, tmp_path: Path):
-    argv = [command, "--world", "spatial"]
-    argv += (
-        ["--state-log", str(tmp_path / "x" / "s.jsonl")]
-        if command == "teleop"
-        else ["--out", str(tmp_path / "x")]
-    )
-    if command == "sweep":
-        argv += ["--param", "pull=0,1"]
+def test_sweep_is_not_spatial_yet_and_refuses_in_one_line(capsys, tmp_path: Path):
+    argv = ["sweep", "--world", "spatial", "--out", str(tmp_path / "x"), "--param", "pull=0,1"]
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and "not supported yet" in err and "--world planar" in err
     assert not (tmp_path / "x").exists()  # refused before anything was written
+
+
+def test_spatial_trial_command_writes_its_report_video_and_recording(capsys, tmp_path: Path):
+    out = tmp_path / "trial"
+    argv = ["trial", "--world", "spatial", "--seed", "1", "--operator", "scripted", "--out", str(out)]
+    assert main([*argv, "--video", "--rerun", "--width", "160", "--height", "120"]) == 0
+    line = capsys.readouterr().out.strip()
+    assert "bayes trial by scripted" in line and "succeeded" in line
+    report = json.loads((out / "trial.json").read_text())
+    assert len(report["intended_pose"]) == 7 and report["metrics"]["success"]
+    assert (out / "trial.mp4").stat().st_size > 0 and (out / "trial.rrd").stat().st_size > 0

@@ -32,7 +32,7 @@ import os
 import queue
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import IO, Any
 
@@ -45,7 +45,15 @@ from mjassist.experiment.setup import TrialSetup
 from mjassist.experiment.trial_log import TrialLog
 from mjassist.geometry.space import SE2
 from mjassist.scene.outline import body_pose
-from mjassist.teleop.trial import KEYMAP, Action, HeldKeys, TeleopTrial, keymap_text, overlay_columns
+from mjassist.teleop.trial import (
+    KEYMAP,
+    Action,
+    Binding,
+    HeldKeys,
+    TeleopTrial,
+    keymap_text,
+    overlay_columns,
+)
 from mjassist.viz.render import OVERLAY_Y_M, SceneDrawer, grasp_rgba, gripper_outline
 from mjassist.viz.video import (
     ARROW_RADIUS_M,
@@ -117,7 +125,11 @@ class TeleopSummary:
 
 
 class _Session:
-    """The session: trials one after another in one viewer per scene, driven by queued keys."""
+    """The session: trials one after another in one viewer per scene, driven by queued keys.
+    What differs between the worlds is the key map and the hooks at the end (the planar ones
+    here; ``spatial_session`` overrides them)."""
+
+    keymap: Mapping[int, Binding] = KEYMAP
 
     def __init__(
         self, setup: TrialSetup, mode: Mode, seed: int, n_objects: int, scene: Path | None = None
@@ -129,7 +141,7 @@ class _Session:
         self.max_seconds: float | None = None
         self.echo: Callable[[str], None] = log.info
         self.keys: queue.SimpleQueue[int] = queue.SimpleQueue()  # filled by the viewer's thread
-        self.held, self.logs, self.show_help = HeldKeys(), list[TrialLog](), True
+        self.held, self.logs, self.show_help = self._new_held(), list[TrialLog](), True
         self.events: list[str] = ["start"]  # session events and keys for the next state-log line
         self.pressed: list[str] = []
         self.n_trials, self.t_start = 0, time.perf_counter()
@@ -138,7 +150,7 @@ class _Session:
 
     def _start_trial(self) -> None:
         self.held.clear()
-        self.trial = TeleopTrial(self.setup, self.data, self.assist_mode, assisted=self.assisted)
+        self.trial = self._new_trial()
         self.n_trials += 1
         self.origin = time.perf_counter()
 
@@ -177,9 +189,8 @@ class _Session:
         self.origin = time.perf_counter() - self.trial.time_s  # the trial clock's zero, wall clock
         try:
             with viewer.lock():
-                viewer.cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
-                viewer.cam.fixedcamid = model.camera("front").id
-                self.overlay = _Overlay(viewer.user_scn, self.setup)
+                self._place_camera(viewer.cam)
+                self.overlay = self._new_overlay(viewer.user_scn)
             return self._drive(viewer)
         except KeyboardInterrupt:
             return "quit"
@@ -217,7 +228,7 @@ class _Session:
     def _handle_keys(self, viewer: Any) -> str | None:
         while True:
             try:
-                binding = KEYMAP.get(self.keys.get_nowait())
+                binding = self.keymap.get(self.keys.get_nowait())
             except queue.Empty:
                 return None
             if binding is None:
@@ -233,14 +244,14 @@ class _Session:
                 self._restart(_next_target(self.setup))
             elif a is Action.HELP:
                 self.show_help = not self.show_help
-                self.echo(keymap_text())
+                self.echo(self.keymap_help())
             elif a is Action.SCENE:
                 self.events.append("new_scene")
                 if viewer.is_running():
                     viewer.set_texts([_text("Preparing the next scene ...", "")])
                 self._end_trial()
                 self.seed += 1
-                self.setup = _prepare(self.seed, self.n_objects, self.scene_file)
+                self.setup = self._prepare_scene(self.seed)
                 self.data = self.setup.scene.new_data()
                 self._start_trial()
                 return "scene"
@@ -270,8 +281,45 @@ class _Session:
         ]
         texts = [_text("Mode\nTrial\nTime\nSelected\nWeight\nTarget\nState", "\n".join(values))]
         if self.show_help:
-            texts.append(_text(*overlay_columns(), grid=mujoco.mjtGridPos.mjGRID_TOPRIGHT))
+            texts.append(_text(*self.help_columns(), grid=mujoco.mjtGridPos.mjGRID_TOPRIGHT))
         return texts
+
+    # -- The world's parts (the planar world's; ``spatial_session._SpatialSession`` overrides them) --
+
+    def keymap_help(self) -> str:
+        """The key map for a terminal (the help key)."""
+        return keymap_text()
+
+    def help_columns(self) -> tuple[str, str]:
+        """The key map in the viewer's overlay."""
+        return overlay_columns()
+
+    def _new_held(self) -> HeldKeys:
+        return HeldKeys()
+
+    def _new_trial(self) -> TeleopTrial:
+        return TeleopTrial(self.setup, self.data, self.assist_mode, assisted=self.assisted)
+
+    def _new_overlay(self, scn: mujoco.MjvScene) -> _Overlay:
+        return _Overlay(scn, self.setup)
+
+    def _place_camera(self, cam: mujoco.MjvCamera) -> None:
+        cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        cam.fixedcamid = self.setup.scene.model.camera("front").id
+
+    def _prepare_scene(self, seed: int) -> TrialSetup:
+        """The setup the new-scene key opens (on the next seed)."""
+        return _prepare(seed, self.n_objects, self.scene_file)
+
+    def record(self, trial_log: TrialLog, path: Path) -> Path:
+        from mjassist.viz.recording import record_trial
+
+        return record_trial(trial_log, path)
+
+    def render(self, trial_log: TrialLog, path: Path, *, width: int, height: int) -> Path:
+        from mjassist.viz.video import render_trial
+
+        return render_trial(trial_log, path, width=width, height=height)
 
 
 def _text(left: str, right: str, grid: int = mujoco.mjtGridPos.mjGRID_TOPLEFT) -> tuple[int, int, str, str]:
@@ -300,6 +348,62 @@ def _numbered(path: Path, k: int) -> Path:
     return path if k == 1 else path.with_name(f"{path.stem}-{k}{path.suffix}")
 
 
+def _check_options(
+    *,
+    rerun: str | Path | None,
+    video: str | Path | None,
+    width: int,
+    height: int,
+    max_seconds: float | None,
+) -> None:
+    """The checks of a session's options (either world), the display's last."""
+    for name, p, suffix in (("rerun", rerun, ".rrd"), ("video", video, ".mp4")):
+        if p is not None and Path(p).suffix.lower() != suffix:
+            raise InvalidArgumentError(f"{name} must be a {suffix} file; got {str(p)!r}")
+    if video is not None and not all(isinstance(v, int) and v >= 16 and v % 2 == 0 for v in (width, height)):
+        raise InvalidArgumentError(
+            f"video width and height must be even integers >= 16; got {width}x{height}"
+        )
+    if max_seconds is not None and not (np.isfinite(max_seconds) and max_seconds > 0):
+        raise InvalidArgumentError(f"max_seconds must be a positive number of seconds; got {max_seconds}")
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise NoDisplayError(
+            "the viewer needs a display and none is set (DISPLAY); run under X, or xvfb-run -a"
+        )
+
+
+def _run_session(
+    session: _Session,
+    *,
+    rerun: str | Path | None,
+    video: str | Path | None,
+    state_log: str | Path | None,
+    max_seconds: float | None,
+    width: int,
+    height: int,
+    echo: Callable[[str], None] | None,
+) -> TeleopSummary:
+    """Run ``session`` until quit, then write each trial's recordings (``run_teleop``'s options)."""
+    offscreen = session.setup.scene.model.vis.global_
+    if video is not None and (width > offscreen.offwidth or height > offscreen.offheight):
+        limit = f"{offscreen.offwidth}x{offscreen.offheight}"
+        raise InvalidArgumentError(f"video {width}x{height} exceeds the model's offscreen buffer {limit}")
+    session.max_seconds, session.echo = max_seconds, echo if echo is not None else log.info
+    session.echo(session.keymap_help())
+    with contextlib.ExitStack() as stack:
+        if state_log is not None:
+            Path(state_log).parent.mkdir(parents=True, exist_ok=True)
+            session.state_log = stack.enter_context(Path(state_log).open("w"))
+        session.run()
+    files = [Path(state_log)] if state_log is not None else []
+    for k, trial_log in enumerate(session.logs, 1):
+        if rerun is not None:
+            files.append(session.record(trial_log, _numbered(Path(rerun), k)))
+        if video is not None:
+            files.append(session.render(trial_log, _numbered(Path(video), k), width=width, height=height))
+    return TeleopSummary(tuple(session.logs), tuple(files))
+
+
 def run_teleop(
     *,
     seed: int = 0,
@@ -320,41 +424,17 @@ def run_teleop(
     is a user's MJCF file to use instead of clutter from ``seed``. ``echo`` shows the key map on
     the help key (default: the log, at INFO)."""
     mode = Mode.parse(mode)
-    for name, p, suffix in (("rerun", rerun, ".rrd"), ("video", video, ".mp4")):
-        if p is not None and Path(p).suffix.lower() != suffix:
-            raise InvalidArgumentError(f"{name} must be a {suffix} file; got {str(p)!r}")
-    if video is not None and not all(isinstance(v, int) and v >= 16 and v % 2 == 0 for v in (width, height)):
-        raise InvalidArgumentError(
-            f"video width and height must be even integers >= 16; got {width}x{height}"
-        )
-    if max_seconds is not None and not (np.isfinite(max_seconds) and max_seconds > 0):
-        raise InvalidArgumentError(f"max_seconds must be a positive number of seconds; got {max_seconds}")
-    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-        raise NoDisplayError(
-            "the viewer needs a display and none is set (DISPLAY); run under X, or xvfb-run -a"
-        )
+    _check_options(rerun=rerun, video=video, width=width, height=height, max_seconds=max_seconds)
     scene_path = Path(scene) if scene is not None else None
     setup = _prepare(seed, n_objects, scene_path, target)
-    offscreen = setup.scene.model.vis.global_
-    if video is not None and (width > offscreen.offwidth or height > offscreen.offheight):
-        limit = f"{offscreen.offwidth}x{offscreen.offheight}"
-        raise InvalidArgumentError(f"video {width}x{height} exceeds the model's offscreen buffer {limit}")
     session = _Session(setup, mode, seed, n_objects, scene_path)
-    session.max_seconds, session.echo = max_seconds, echo if echo is not None else log.info
-    session.echo(keymap_text())
-    with contextlib.ExitStack() as stack:
-        if state_log is not None:
-            Path(state_log).parent.mkdir(parents=True, exist_ok=True)
-            session.state_log = stack.enter_context(Path(state_log).open("w"))
-        session.run()
-    files = [Path(state_log)] if state_log is not None else []
-    for k, trial_log in enumerate(session.logs, 1):
-        if rerun is not None:
-            from mjassist.viz.recording import record_trial
-
-            files.append(record_trial(trial_log, _numbered(Path(rerun), k)))
-        if video is not None:
-            from mjassist.viz.video import render_trial
-
-            files.append(render_trial(trial_log, _numbered(Path(video), k), width=width, height=height))
-    return TeleopSummary(tuple(session.logs), tuple(files))
+    return _run_session(
+        session,
+        rerun=rerun,
+        video=video,
+        state_log=state_log,
+        max_seconds=max_seconds,
+        width=width,
+        height=height,
+        echo=echo,
+    )

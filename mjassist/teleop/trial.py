@@ -20,7 +20,7 @@ by the trial runner's recorder into a ``TrialLog``.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -107,19 +107,20 @@ KEY_TABLE = (  # (keypad, keyboard, action, the action in the viewer's overlay)
 )
 
 
-def keymap_text() -> str:
-    """The key map as a table, with the press semantics, for a terminal."""
-    rows = [("keypad", "keyboard", "action"), *(row[:3] for row in KEY_TABLE)]
+def keymap_text(table: Sequence[tuple[str, str, str, str]] = KEY_TABLE) -> str:
+    """The key map ``table`` (rows as ``KEY_TABLE``'s) as a table, with the press semantics, for
+    a terminal."""
+    rows = [("keypad", "keyboard", "action"), *(row[:3] for row in table)]
     lines = [f"{a:<9}{b:<20}{c}" for a, b, c in rows]
     lines.append("A direction press holds it until 5, another direction, or the same key again.")
     lines.append("The viewer's Backspace (reset) restarts the trial.")
     return "\n".join(lines)
 
 
-def overlay_columns() -> tuple[str, str]:
-    """The key map as the viewer's two overlay columns (keys, action)."""
-    keys = [a if b in ("", a) else b if not a else f"{a}, {b}" for a, b, _, _ in KEY_TABLE]
-    return "\n".join(keys), "\n".join(row[3] for row in KEY_TABLE)
+def overlay_columns(table: Sequence[tuple[str, str, str, str]] = KEY_TABLE) -> tuple[str, str]:
+    """The key map ``table`` as the viewer's two overlay columns (keys, action)."""
+    keys = [a if b in ("", a) else b if not a else f"{a}, {b}" for a, b, _, _ in table]
+    return "\n".join(keys), "\n".join(row[3] for row in table)
 
 
 class HeldKeys:
