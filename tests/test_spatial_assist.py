@@ -382,10 +382,74 @@ def test_nearer_twin_picks_the_half_turn_closer_to_the_start():
 def test_merge_keeps_distinct_grasps_and_drops_near_duplicates():
     a = _grasp([0.1, 0.0, 0.05], object_id=0)
     deeper = _grasp([0.1, 0.0, 0.03], object_id=0)  # 2 cm along the approach: one grasp to the user
-    aside = _grasp([0.1, 0.02, 0.05], object_id=0)  # 2 cm across: another
+    aside = _grasp([0.1, 0.025, 0.05], object_id=0)  # 2.5 cm across: another
+    near = _grasp([0.1, 0.015, 0.05], object_id=0)  # 1.5 cm across: one grasp to a keypad user
     other = _grasp([0.1, 0.0, 0.05], object_id=1)
     # the same approach turned a quarter about it: the same path, one grasp to a position-only user
     turned = _grasp([0.1, 0.0, 0.05], se3.quat_exp(np.array([0.0, 0.0, np.pi / 2])), object_id=0)
     tilted = _grasp([0.1, 0.0, 0.05], se3.quat_exp(np.array([0.0, 0.9, 0.0])), object_id=0)  # 52 deg
-    kept = merge_spatial_near_duplicates([a, deeper, aside, other, turned, tilted])
+    kept = merge_spatial_near_duplicates([a, deeper, near, aside, other, turned, tilted])
     assert kept == [a, aside, other, tilted]
+
+
+# -- the clearance guard -------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def hand_model():
+    from mjassist.scene.spatial_scene import SpatialScene
+
+    scene = SpatialScene.generate(1, 3)  # a development seed
+    return scene
+
+
+def test_hand_boxes_contain_exactly_the_points_mujoco_finds_inside_the_hand(hand_model):
+    """Random points near the open hand: inside a box by the guard iff MuJoCo's signed distance
+    (mj_geomDistance against a tiny sphere) says the point is inside that geom."""
+    import mujoco
+
+    from mjassist.assistance.spatial_clearance import HandBoxes
+
+    scene = hand_model
+    boxes = HandBoxes(scene.model, scene.gripper)
+    model, data = scene.model, scene.new_data()
+    aperture = 0.06
+    scene.gripper.set_pose(data, [0.0, 0.0, 0.5, 1.0, 0.0, 0.0, 0.0], aperture)
+    mujoco.mj_kinematics(model, data)
+    rng = np.random.default_rng(0)
+    points = rng.uniform([-0.07, -0.03, -0.03], [0.07, 0.03, 0.09], size=(400, 3))
+    colliding = [g for g in scene.gripper.geom_ids if model.geom_contype[g] or model.geom_conaffinity[g]]
+    expected = []
+    for p in points:
+        inside = False
+        for g in colliding:
+            R, c, h = data.geom_xmat[g].reshape(3, 3), data.geom_xpos[g], model.geom_size[g]
+            local = R.T @ (p + np.array([0.0, 0.0, 0.5]) - c)
+            inside |= bool(np.all(np.abs(local) <= h))
+        expected.append(inside)
+    got = [boxes.inside(p[None], aperture, 0.0) == 1 for p in points]
+    assert got == expected and 20 < sum(expected) < 380
+
+
+def test_clearance_guard_goes_over_a_wall_and_never_holds_back_a_free_move(hand_model):
+    from mjassist.assistance.spatial_clearance import ClearanceGuard, HandBoxes
+
+    boxes = HandBoxes(hand_model.model, hand_model.gripper)
+    # a sensed wall: the plane x = 0.1 between z 0 and 0.1, every 3 mm
+    y, z = np.meshgrid(np.arange(-0.1, 0.1, 0.003), np.arange(0.0, 0.1, 0.003))
+    wall = np.column_stack([np.full(y.size, 0.1), y.ravel(), z.ravel()])
+    guard = ClearanceGuard(wall, boxes, margin_m=0.003)
+    pose = _pose(np.array([0.02, 0.0, 0.08]))  # the fingertips 2 cm from the wall (reach 6.2 cm)
+    toward = np.array([0.1, 0.0, 0.0])
+    assert guard.count(pose[:3], pose[3:], 0.06) == 0
+    # free moves pass untouched (the same array)
+    away = np.array([-0.1, 0.0, 0.0])
+    assert guard.filter(pose, away, pose[3:], 0.06, DT) is away
+    # the hand driven at the wall: stepping it on until it would touch, then the guard turns it up
+    p = pose.copy()
+    for _ in range(200):
+        v = guard.filter(p, toward, p[3:], 0.06, DT)
+        assert guard.count(p[:3] + v * DT, p[3:], 0.06) == 0
+        p[:3] += v * DT
+    assert p[2] > 0.1 + boxes.centre_m[:, 2].min()  # it climbed over the wall's top
+    assert p[0] > 0.1  # and went on past it

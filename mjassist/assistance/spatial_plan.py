@@ -31,6 +31,13 @@ from mjassist.names import Mode
 from mjassist.scene.spatial_scene import SpatialScene
 
 FLIP_Z = np.array([0.0, 0.0, 0.0, 1.0])  # (w, x, y, z): pi about the TCP's own z (approach) axis
+# Across the approach line, twice the plane's 1 cm: in space a keypad user steers two axes across
+# it, each in 4 mm steps and 45 degree sectors, perceiving with 1.5-3 mm noise, and candidates on
+# one object 1-2 cm apart with approaches a few degrees apart (a pinch across a box's face seated
+# a little higher or lower) competed for the intent in most development scenes, the assistant
+# closing on the neighbour of the one the user meant. Within the evaluation's 1 cm tolerance of
+# each other they are one grasp; beyond it, the user cannot tell them apart by moving.
+SPATIAL_MERGE_DISTANCE_M = 2.0 * MERGE_DISTANCE_M
 
 
 @dataclass(frozen=True)
@@ -79,13 +86,14 @@ def nearer_twin(grasp: SpatialGraspCandidate, quat_from: FloatArray) -> SpatialG
 def merge_spatial_near_duplicates(
     grasps: Sequence[SpatialGraspCandidate],
     *,
-    distance_m: float = MERGE_DISTANCE_M,
+    distance_m: float = SPATIAL_MERGE_DISTANCE_M,
     angle_rad: float = MERGE_ANGLE_RAD,
     depth_m: float = MERGE_DEPTH_M,
 ) -> list[SpatialGraspCandidate]:
     """``grasps`` (best first) without those on the same object as a better-ranked one whose
     approach axis is within ``angle_rad`` of theirs and, in its approach frame, within
-    ``distance_m`` across its approach axis and ``depth_m`` along it: the user drives only the
+    ``distance_m`` (``SPATIAL_MERGE_DISTANCE_M``, 2 cm) across its approach axis and ``depth_m``
+    (3 cm) along it: the user drives only the
     position and cannot tell them apart (the planar ``merge_near_duplicates``). Unlike the
     plane's, the test leaves out the turn about the approach axis: two grasps that differ only
     in it (a box pinched across its length or its width from above) share their whole approach
