@@ -8,6 +8,9 @@ Runs, each in a scratch folder so the printed paths read as a user's would:
 - the benchmarks (``tools/bench_*.py``): the tables of docs/development.md (``--skip-bench``
   leaves them as they are);
 - with ``--evaluation``, the default evaluation (held-out scenes): the README's headline;
+- with ``--spatial-evaluation SCENES``, the spatial world's evaluation (every mode and operator,
+  SCENES held-out scenes, 2 workers) and ``tools/bench_spatial_assist.py``: docs/spatial.md
+  (``--spatial-only`` runs nothing planar and keeps its figures from docs/results.json);
 - with ``--executors``, ``tools/bench_executors.py`` on the default evaluation's first 30
   held-out scenes (serial, a local pool and a Dask LocalCluster, interleaved; about 10 min on 2
   cores): docs/cluster.md.
@@ -116,9 +119,11 @@ def _num(x: float | None, fmt: str) -> str:
     return "–" if x is None else format(x, fmt)
 
 
-def evaluation_table(e: dict) -> str:
-    """Per operator: every mode's strict numbers, then the best assisted mode and the paper's rule
-    against manual."""
+def evaluation_table(
+    e: dict, command: str = "python tools/regen_results.py --evaluation", *, switches: bool = False
+) -> str:
+    """Per operator: every mode's strict numbers (with ``switches``, the mean intent switches too),
+    then the best assisted mode and the paper's rule against manual; ``command`` regenerates it."""
     summary = e["summary"]
     lines = []
     for op, group in summary["groups"].items():
@@ -128,8 +133,9 @@ def evaluation_table(e: dict) -> str:
             f"**{op}** ({group['n_scenes']} scenes)",
             "",
             "| mode | grasp success | object success | lenient success | time to success, s (median) "
-            "| success time, s (median) | position error, mm (median) | key presses (mean) |",
-            "|---|---:|---:|---:|---:|---:|---:|---:|",
+            "| success time, s (median) | position error, mm (median) | key presses (mean) |"
+            + (" intent switches (mean) |" if switches else ""),
+            "|---|---:|---:|---:|---:|---:|---:|---:|" + ("---:|" if switches else ""),
         ]
         for mode, m in group["modes"].items():
             lines.append(
@@ -137,6 +143,7 @@ def evaluation_table(e: dict) -> str:
                 f"{_pct(m['lenient_success_rate'])} | {_num(m['median_time_to_success_s'], '.2f')} | "
                 f"{_num(m['median_success_time_s'], '.2f')} | {_num(m['median_position_error_mm'], '.1f')} | "
                 f"{_num(m['mean_key_presses'], '.1f')} |"
+                + (f" {_num(m.get('mean_intent_switches'), '.1f')} |" if switches else "")
             )
         lines.append("")
         best = group.get("best_assisted")
@@ -161,7 +168,7 @@ def evaluation_table(e: dict) -> str:
         f"Held-out seeds ({split}); {summary['n_trials']} trials in {e['wall_s'] / 60:.0f} min "
         "with 2 workers; "
         f"{versions_line(e['versions'])}; {e['machine']}; regenerate with "
-        "`python tools/regen_results.py --evaluation`."
+        f"`{command}`."
     )
     return "\n".join(lines)
 
@@ -186,12 +193,32 @@ def blocks(results: dict) -> dict[str, str]:
         out["evaluation"] = evaluation_table(results["evaluation"])
     if "executors" in results:
         out["executors"] = executors_text(results["executors"], results["machine"])
+    if "spatial_evaluation" in results:
+        se = results["spatial_evaluation"]
+        command = f"python tools/regen_results.py --spatial-only --spatial-evaluation {se['scenes']}"
+        out["spatial-evaluation"] = evaluation_table(se, command, switches=True)
+        out["spatial-assist-bench"] = spatial_assist_text(se["assist"], se["versions"], se["machine"])
     if "spatial" in results:
         out["spatial-scene-line"] = f"```\n{results['spatial']['line']}\n```"
         out["spatial-bench"] = spatial_text(results["spatial"])
         if "grasps" in results["spatial"]:
             out["spatial-grasps-bench"] = spatial_grasps_text(results["spatial"])
     return out
+
+
+def spatial_assist_text(b: dict, v: dict, where: str) -> str:
+    """The spatial assist-step benchmark's table (tools/bench_spatial_assist.py)."""
+    lines = [
+        f"`tools/bench_spatial_assist.py` ({b['candidates']} candidates x {b['waypoints']} waypoints, "
+        f"beside mj_step of {b['scene']}); {versions_line(v)}; {where}.",
+        "",
+        "| mode | step, µs (median) | in mj_steps |",
+        "|---|---:|---:|",
+        f"| mj_step (the reference) | {b['mj_step_us']:.0f} | 1 |",
+    ]
+    for mode, us in b["step_us"].items():
+        lines.append(f"| {mode} | {us:.0f} | {b['step_in_mj_steps'][mode]:.2f} |")
+    return "\n".join(lines)
 
 
 def spatial_grasps_text(r: dict) -> str:
@@ -353,6 +380,18 @@ def main() -> int:
         help="also the spatial world: its scene line and tools/bench_spatial.py (about 1 min)",
     )
     parser.add_argument(
+        "--spatial-evaluation",
+        type=int,
+        default=0,
+        metavar="SCENES",
+        help="also the spatial world's evaluation on SCENES held-out scenes and its assist benchmark",
+    )
+    parser.add_argument(
+        "--spatial-only",
+        action="store_true",
+        help="run only the spatial parts asked for; keep every planar figure from docs/results.json",
+    )
+    parser.add_argument(
         "--executors",
         action="store_true",
         help="also benchmark the executors on 30 held-out scenes of the default evaluation (about 10 min)",
@@ -365,14 +404,15 @@ def main() -> int:
     results: dict = {"versions": versions(), "machine": machine()}
     with tempfile.TemporaryDirectory() as tmp:
         cwd = Path(tmp)
-        results["lines"] = {
-            "scene": mjassist("scene", cwd=cwd),
-            "grasps": mjassist("grasps", cwd=cwd),
-            "demo": mjassist("demo", cwd=cwd),
-        }
-        mjassist("study", "--workers", "2", cwd=cwd)
-        results["study"] = json.loads((cwd / "out" / "study" / "summary.json").read_text())
-        if not args.skip_bench:
+        if not args.spatial_only:
+            results["lines"] = {
+                "scene": mjassist("scene", cwd=cwd),
+                "grasps": mjassist("grasps", cwd=cwd),
+                "demo": mjassist("demo", cwd=cwd),
+            }
+            mjassist("study", "--workers", "2", cwd=cwd)
+            results["study"] = json.loads((cwd / "out" / "study" / "summary.json").read_text())
+        if not args.skip_bench and not args.spatial_only:
             results["bench"] = {
                 "scene": bench("bench_scene.py", "--seeds", "20", cwd=cwd),
                 "grasps": bench("bench_grasps.py", "--seeds", "20", cwd=cwd),
@@ -381,6 +421,18 @@ def main() -> int:
             }
             for b in results["bench"].values():
                 b.pop("per_scene", None)
+        if args.spatial_evaluation:
+            t0 = time.perf_counter()
+            n = str(args.spatial_evaluation)
+            mjassist("evaluate", "--world", "spatial", "--scenes", n, "--workers", "2", cwd=cwd)
+            results["spatial_evaluation"] = {
+                "summary": json.loads((cwd / "out" / "evaluate" / "summary.json").read_text()),
+                "wall_s": time.perf_counter() - t0,
+                "scenes": args.spatial_evaluation,
+                "assist": bench("bench_spatial_assist.py", cwd=cwd),
+                "versions": results["versions"],
+                "machine": results["machine"],
+            }
         if args.evaluation:
             t0 = time.perf_counter()
             mjassist("evaluate", "--workers", "2", cwd=cwd)
@@ -406,7 +458,10 @@ def main() -> int:
         if path.exists():
             previous = json.loads(path.read_text())
         kept_keys = (
-            ("bench", args.skip_bench),
+            ("lines", args.spatial_only),
+            ("study", args.spatial_only),
+            ("bench", args.skip_bench or args.spatial_only),
+            ("spatial_evaluation", not args.spatial_evaluation),
             ("evaluation", not args.evaluation),
             ("executors", not args.executors),
             ("spatial", not args.spatial),
