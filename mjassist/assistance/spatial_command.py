@@ -91,4 +91,3 @@ def integrate_world_rate(q: FloatArray, rate_rad_s: FloatArray, dt_s: float) -> 
     mujoco.mju_quatIntegrate(out, body, dt_s)
     mujoco.mju_normalize4(out)
     return out if out[0] >= 0.0 else -out
-
