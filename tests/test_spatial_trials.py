@@ -141,6 +141,21 @@ def test_spatial_evaluation_writes_strict_rows(tmp_path):
     assert len(rows) == 3 and rows[0].startswith("scene,operator,mode")
 
 
+def test_spatial_evaluation_rows_are_the_same_serial_and_in_processes_and_resume(tmp_path):
+    config = EvaluationConfig(
+        scenes=2, split="dev", modes=("manual", "bayes"), operators=("planner",), world="spatial"
+    )
+    run_evaluation(config, tmp_path / "serial", progress=False)
+    run_evaluation(config, tmp_path / "pool", workers=2, progress=False)
+    serial = (tmp_path / "serial" / "trials.csv").read_text()
+    assert (tmp_path / "pool" / "trials.csv").read_text() == serial
+    # an interrupted run (its last scene's rows lost) resumes to the same file
+    lines = serial.splitlines(keepends=True)
+    (tmp_path / "serial" / "trials.csv").write_text("".join(lines[:3]))
+    run_evaluation(config, tmp_path / "serial", resume=True, progress=False)
+    assert (tmp_path / "serial" / "trials.csv").read_text() == serial
+
+
 def test_spatial_study_runs_paired_modes(tmp_path):
     config = StudyConfig(participants=1, trials=1, modes=("manual", "bayes"), world="spatial")
     run_study(config, tmp_path, progress=False)

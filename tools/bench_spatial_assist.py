@@ -3,7 +3,8 @@
 A synthetic bank of --candidates straight SE(3) reaches of --waypoints waypoints each (random
 grasp positions over the table, random tilted orientations slerped from the start's); a user
 moving along one of them. Prints one JSON object: medians in microseconds per mode and their
-ratio to mj_step of ``SpatialScene.generate(0, 10)`` (development seed 0). Runs on one core.
+ratio to mj_step of ``SpatialScene.generate(0, 10)`` (development seed 0), with the clearance
+guard on that scene's sensed points (``step_us``) and without it. Runs on one core.
 
     python tools/bench_spatial_assist.py --candidates 100 --waypoints 200
 """
@@ -23,12 +24,14 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from mjassist.assistance.spatial_assist import SpatialAssistant  # noqa: E402
+from mjassist.assistance.spatial_clearance import ClearanceGuard, HandBoxes  # noqa: E402
 from mjassist.assistance.spatial_trajectory import SpatialTrajectoryBank  # noqa: E402
 from mjassist.assistance.trajectory import CONTROL_DT_S  # noqa: E402
 from mjassist.geometry import se3  # noqa: E402
 from mjassist.grasping.grasps import Method  # noqa: E402
 from mjassist.grasping.spatial_grasps import SpatialGraspCandidate  # noqa: E402
 from mjassist.names import Mode  # noqa: E402
+from mjassist.perception.sense import sense_spatial  # noqa: E402
 from mjassist.provenance import versions  # noqa: E402
 from mjassist.scene.spatial_scene import SpatialScene  # noqa: E402
 
@@ -73,6 +76,10 @@ def main() -> None:
     args = parser.parse_args()
     bank = synthetic_spatial_bank(args.candidates, args.waypoints, np.random.default_rng(0))
     scene = SpatialScene.generate(0, 10)
+    # The clearance guard on the scene's own sensed points, as a trial's assistant has it: the
+    # synthetic reaches run through the clutter, so the guard's fall-backs are exercised too.
+    features = sense_spatial(scene)
+    guard = ClearanceGuard(features.points, HandBoxes(scene.model, scene.gripper))
     data = scene.new_data()
     step_us = median_us(lambda: mujoco.mj_step(scene.model, data), 2000)
     result: dict[str, object] = {
@@ -80,11 +87,23 @@ def main() -> None:
         "candidates": args.candidates,
         "waypoints": args.waypoints,
         "scene": "SpatialScene.generate(0, 10), development seed",
+        "sensed_points": len(features.points),
         "mj_step_us": step_us,
     }
+    result["step_us"] = _steps(bank, guard, args)
+    result["step_us_without_clearance"] = _steps(bank, None, args)
+    result["step_in_mj_steps"] = {k: v / step_us for k, v in result["step_us"].items()}  # type: ignore[attr-defined]
+    result["versions"] = versions()
+    print(json.dumps(result, indent=2))
+
+
+def _steps(
+    bank: SpatialTrajectoryBank, guard: ClearanceGuard | None, args: argparse.Namespace
+) -> dict[str, float]:
+    """Median step time (us) per mode, a user moving along trajectory 0 and back to its start."""
     steps: dict[str, float] = {}
     for mode in Mode:
-        assistant = SpatialAssistant(bank, mode)
+        assistant = SpatialAssistant(bank, mode, clearance=guard)
         k = 0
         pose = bank.poses[k, 0].copy()
         assistant.reset(pose, 0.06)
@@ -99,10 +118,7 @@ def main() -> None:
                 pose = bank.poses[k, 0].copy()
                 assistant.reset(pose, 0.06)
         steps[mode.value] = 1e6 * float(np.median(times))
-    result["step_us"] = steps
-    result["step_in_mj_steps"] = {k: v / step_us for k, v in steps.items()}
-    result["versions"] = versions()
-    print(json.dumps(result, indent=2))
+    return steps
 
 
 if __name__ == "__main__":

@@ -212,12 +212,15 @@ def spatial_assist_text(b: dict, v: dict, where: str) -> str:
         f"`tools/bench_spatial_assist.py` ({b['candidates']} candidates x {b['waypoints']} waypoints, "
         f"beside mj_step of {b['scene']}); {versions_line(v)}; {where}.",
         "",
-        "| mode | step, µs (median) | in mj_steps |",
-        "|---|---:|---:|",
-        f"| mj_step (the reference) | {b['mj_step_us']:.0f} | 1 |",
+        "| mode | step, µs (median) | in mj_steps | without the clearance guard, µs | in mj_steps |",
+        "|---|---:|---:|---:|---:|",
+        f"| mj_step (the reference) | {b['mj_step_us']:.0f} | 1 | | |",
     ]
+    bare = b.get("step_us_without_clearance", {})
     for mode, us in b["step_us"].items():
-        lines.append(f"| {mode} | {us:.0f} | {b['step_in_mj_steps'][mode]:.2f} |")
+        other = bare.get(mode)
+        tail = f"{other:.0f} | {other / b['mj_step_us']:.2f}" if other is not None else " | "
+        lines.append(f"| {mode} | {us:.0f} | {b['step_in_mj_steps'][mode]:.2f} | {tail} |")
     return "\n".join(lines)
 
 

@@ -57,15 +57,23 @@ class HandBoxes:
             halves.append(model.geom_size[g].copy())
         self.centre_m, self.side = np.array(centres), np.array(sides, dtype=np.float64)
         self.rotation, self.half_m = np.array(rotations), np.array(halves)
-        self.radius_m = float(np.max(np.linalg.norm(np.abs(self.centre_m) + self.half_m, axis=1)))
+        # Each box's half extent along the TCP axes (its rotated half sizes), for the quick reject.
+        self._extent_m = np.einsum("bij,bj->bi", np.abs(self.rotation), self.half_m)
+        self.radius_m = float(np.max(np.linalg.norm(np.abs(self.centre_m) + self._extent_m, axis=1)))
 
     def inside(self, points_tcp: FloatArray, aperture_m: float, margin_m: float) -> int:
         """How many of ``points_tcp`` (n, 3), in the TCP frame, lie in any box grown by ``margin_m``
         with the fingers ``aperture_m`` apart."""
         centres = self.centre_m.copy()
         centres[:, 0] += self.side * aperture_m / 2.0
-        # (n, b, 3): each point in each box's frame
-        local = np.einsum("bji,nbj->nbi", self.rotation, points_tcp[:, None, :] - centres[None])
+        # Most points near the hand lie outside the boxes' common bounding box: test it first.
+        reach = self._extent_m + margin_m
+        lo, hi = (centres - reach).min(axis=0), (centres + reach).max(axis=0)
+        pts = points_tcp[np.all((points_tcp >= lo) & (points_tcp <= hi), axis=1)]
+        if not len(pts):
+            return 0
+        # (k, b, 3): each remaining point in each box's frame
+        local = np.einsum("bji,nbj->nbi", self.rotation, pts[:, None, :] - centres[None])
         hit = np.all(np.abs(local) <= self.half_m + margin_m, axis=2).any(axis=1)
         return int(hit.sum())
 
@@ -86,17 +94,24 @@ class ClearanceGuard:
         self.tree = cKDTree(pts) if len(pts) else None
         self.points = pts
         self._radius = boxes.radius_m + self.margin_m
+        # (4,) where the hand last was clear of every point, and by how much beyond ``_radius``
+        # the nearest was: until the hand has moved that far from there, nothing is within
+        # ``_radius`` of it (the triangle inequality), so a step needs no query. A cache only:
+        # the guard's answers are the same with it, whichever assistant asks.
+        self._free_at: FloatArray | None = None
 
     def count(self, position: FloatArray, quat: FloatArray, aperture_m: float) -> int:
         """Sensed points inside the hand at TCP ``position`` (3,), orientation ``quat`` (4,)."""
         if self.tree is None:
             return 0
         near = self.tree.query_ball_point(position, self._radius)
-        if not near:
-            return 0
+        return self._count(self.points[near], position, quat, aperture_m) if near else 0
+
+    def _count(self, points: FloatArray, position: FloatArray, quat: FloatArray, aperture_m: float) -> int:
+        """``count`` over ``points`` (k, 3), a superset of the sensed points near the hand."""
         R = np.zeros(9)
         mujoco.mju_quat2Mat(R, np.asarray(quat, dtype=np.float64))
-        local = (self.points[near] - position) @ R.reshape(3, 3)  # world to TCP frame
+        local = (points - position) @ R.reshape(3, 3)  # world to TCP frame
         return self.boxes.inside(local, aperture_m, self.margin_m)
 
     def filter(
@@ -110,8 +125,20 @@ class ClearanceGuard:
         if speed == 0.0 or self.tree is None:
             return velocity
         p = pose[:3]
-        now = self.count(p, pose[3:], aperture_m)
-        if self.count(p + velocity * dt_s, quat_next, aperture_m) <= now:
+        reach = speed * dt_s
+        free = self._free_at
+        if free is not None and float(np.linalg.norm(p - free[:3])) + reach < free[3] - 1e-9:
+            return velocity
+        nearest = float(self.tree.query(p)[0])
+        if nearest > self._radius + reach:
+            self._free_at = np.append(p, nearest - self._radius)
+            return velocity
+        self._free_at = None
+        # One query for every pose this step may test: they all lie within speed * dt of p.
+        near = self.tree.query_ball_point(p, self._radius + reach)
+        points = self.points[near]
+        now = self._count(points, p, pose[3:], aperture_m)
+        if self._count(points, p + velocity * dt_s, quat_next, aperture_m) <= now:
             return velocity
         horizontal = math.hypot(vx, vy)
         climb = math.sqrt(max(speed * speed - horizontal * horizontal * 0.5, 0.0))
@@ -120,6 +147,6 @@ class ClearanceGuard:
             np.array([0.0, 0.0, speed]),
         )
         for v in options:
-            if self.count(p + v * dt_s, quat_next, aperture_m) <= now:
+            if self._count(points, p + v * dt_s, quat_next, aperture_m) <= now:
                 return v
         return np.zeros(3)

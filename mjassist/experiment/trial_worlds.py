@@ -73,88 +73,92 @@ def _second_target(setup: TrialSetup) -> np.ndarray:
     return setup.plan.bank.grasps[others[0]].pose if others else setup.intended_pose
 
 
-def _planar_operator(
-    name: str,
-    params_rng: np.random.Generator,
-    rng: np.random.Generator,
-    manual: bool,
-    *,
-    noise: float = 1.0,
-    delay: float = 1.0,
-    setup: TrialSetup | None = None,
-    params: Any = None,
-) -> Any:
+@dataclass(frozen=True)
+class _OperatorKinds:
+    """One world's operator classes, by role (each takes the planar models' parameters)."""
+
+    participant: Callable[..., Any]
+    noisy: Callable[..., Any]
+    laggy: Callable[..., Any]
+    switching: Callable[..., Any]
+    scripted: Callable[..., Any]
+    planner: Callable[..., Any]
+    emg: Callable[..., Any]
+
+
+def _planar_kinds() -> _OperatorKinds:
     from mjassist.experiment import operators as ops
+    from mjassist.experiment.emg_operator import EmgOperator
+    from mjassist.experiment.planner_operator import PathPlanningOperator
 
-    if name in ("participant", "noisy", "laggy", "switching"):
-        drawn = params if params is not None else ops.ParticipantParams.draw(params_rng)
-        person = ops.SimulatedParticipant(ops.scaled(drawn, noise=noise, delay=delay), rng, manual=manual)
-        if name == "noisy":
-            return ops.NoisyPilot(person, rng)
-        if name == "laggy":
-            return ops.LaggyPilot(person, rng)
-        if name == "switching":
-            assert setup is not None
-            return ops.GoalSwitchingOperator(person, _second_target(setup), switch_at_s=1.0)
-        return person
-    if name == "scripted":
-        return ops.ScriptedOperator()
-    if name == "planner":
-        from mjassist.experiment.planner_operator import PathPlanningOperator, PlannerParams
-
-        return PathPlanningOperator(
-            ops.scaled(PlannerParams.draw(params_rng), noise=noise, delay=delay), rng, manual=manual
-        )
-    if name == "emg":
-        from mjassist.experiment.emg_operator import EmgOperator, EmgParams
-
-        return EmgOperator(
-            ops.scaled(EmgParams.draw(params_rng), noise=noise, delay=delay), rng, manual=manual
-        )
-    raise InvalidArgumentError(f"unknown operator {name!r}; choose one of {list(OPERATOR_NAMES)}")
+    return _OperatorKinds(
+        ops.SimulatedParticipant,
+        ops.NoisyPilot,
+        ops.LaggyPilot,
+        ops.GoalSwitchingOperator,
+        lambda manual: ops.ScriptedOperator(),  # the planar scripted operator never turns
+        PathPlanningOperator,
+        EmgOperator,
+    )
 
 
-def _spatial_operator(
-    name: str,
-    params_rng: np.random.Generator,
-    rng: np.random.Generator,
-    manual: bool,
-    *,
-    noise: float = 1.0,
-    delay: float = 1.0,
-    setup: TrialSetup | None = None,
-    params: Any = None,
-) -> Any:
-    from mjassist.experiment import operators as ops
+def _spatial_kinds() -> _OperatorKinds:
     from mjassist.experiment import spatial_operators as sops
+    from mjassist.experiment.spatial_emg_operator import SpatialEmgOperator
+    from mjassist.experiment.spatial_planner_operator import SpatialPathPlanningOperator
 
+    return _OperatorKinds(
+        sops.SpatialParticipant,
+        sops.SpatialNoisyPilot,
+        sops.SpatialLaggyPilot,
+        sops.SpatialGoalSwitchingOperator,
+        lambda manual: sops.SpatialScriptedOperator(manual=manual),
+        SpatialPathPlanningOperator,
+        SpatialEmgOperator,
+    )
+
+
+def _make_operator(
+    kinds: Callable[[], _OperatorKinds],
+    name: str,
+    params_rng: np.random.Generator,
+    rng: np.random.Generator,
+    manual: bool,
+    *,
+    noise: float = 1.0,
+    delay: float = 1.0,
+    setup: TrialSetup | None = None,
+    params: Any = None,
+) -> Any:
+    """Operator model ``name`` of a world: its parameters drawn from ``params_rng`` (or
+    ``params``, a participant's), scaled by ``noise`` and ``delay``, its stream ``rng``."""
+    from mjassist.experiment.emg_operator import EmgParams
+    from mjassist.experiment.operators import ParticipantParams, scaled
+    from mjassist.experiment.planner_operator import PlannerParams
+
+    if name not in OPERATOR_NAMES:
+        raise InvalidArgumentError(f"unknown operator {name!r}; choose one of {list(OPERATOR_NAMES)}")
+    k = kinds()
     if name in ("participant", "noisy", "laggy", "switching"):
-        drawn = params if params is not None else ops.ParticipantParams.draw(params_rng)
-        person = sops.SpatialParticipant(ops.scaled(drawn, noise=noise, delay=delay), rng, manual=manual)
-        if name == "noisy":
-            return sops.SpatialNoisyPilot(person, rng)
-        if name == "laggy":
-            return sops.SpatialLaggyPilot(person, rng)
+        drawn = params if params is not None else ParticipantParams.draw(params_rng)
+        person = k.participant(scaled(drawn, noise=noise, delay=delay), rng, manual=manual)
         if name == "switching":
             assert setup is not None
-            return sops.SpatialGoalSwitchingOperator(person, _second_target(setup), switch_at_s=1.0)
-        return person
+            return k.switching(person, _second_target(setup), switch_at_s=1.0)
+        return {"noisy": k.noisy, "laggy": k.laggy}[name](person, rng) if name != "participant" else person
     if name == "scripted":
-        return sops.SpatialScriptedOperator(manual=manual)
+        return k.scripted(manual)
     if name == "planner":
-        from mjassist.experiment.planner_operator import PlannerParams
-        from mjassist.experiment.spatial_planner_operator import SpatialPathPlanningOperator
+        return k.planner(scaled(PlannerParams.draw(params_rng), noise=noise, delay=delay), rng, manual=manual)
+    return k.emg(scaled(EmgParams.draw(params_rng), noise=noise, delay=delay), rng, manual=manual)
 
-        drawn = ops.scaled(PlannerParams.draw(params_rng), noise=noise, delay=delay)
-        return SpatialPathPlanningOperator(drawn, rng, manual=manual)
-    if name == "emg":
-        from mjassist.experiment.emg_operator import EmgParams
-        from mjassist.experiment.spatial_emg_operator import SpatialEmgOperator
 
-        return SpatialEmgOperator(
-            ops.scaled(EmgParams.draw(params_rng), noise=noise, delay=delay), rng, manual=manual
-        )
-    raise InvalidArgumentError(f"unknown operator {name!r}; choose one of {list(OPERATOR_NAMES)}")
+def _planar_operator(*args: Any, **kwargs: Any) -> Any:
+    return _make_operator(_planar_kinds, *args, **kwargs)
+
+
+def _spatial_operator(*args: Any, **kwargs: Any) -> Any:
+    return _make_operator(_spatial_kinds, *args, **kwargs)
 
 
 OPERATOR_NAMES = ("participant", "scripted", "noisy", "laggy", "switching", "planner", "emg")
