@@ -287,6 +287,7 @@ def run_evaluation(
         workers=workers,
         resume=resume,
         progress=progress,
+        renders=config.world == World.SPATIAL.value,  # depth cameras: spawn, never fork
     )
     return write_outputs(rows, out)
 

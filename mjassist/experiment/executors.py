@@ -77,25 +77,36 @@ class SerialExecutor:
         yield from map(fn, jobs)
 
 
+START_METHODS = ("fork", "spawn")
+
+
 @dataclass
 class PoolExecutor:
-    """A pool of ``n_workers`` forked processes on this machine (serial for one job): fork, so
-    workers inherit the loaded libraries (no renderer is open in a run); BLAS single-threaded."""
+    """A pool of ``n_workers`` processes on this machine (serial for one job), BLAS
+    single-threaded. ``start_method`` "fork" (the default) lets workers inherit the loaded
+    libraries, and suits work that opens no renderer in this process; "spawn" starts them fresh,
+    for work that renders with OpenGL (the spatial world's depth cameras): a process forked after
+    its parent made an EGL context hangs in its first render."""
 
     n_workers: int
     name: str = "pool"
+    start_method: str = "fork"
 
     def __post_init__(self) -> None:
         n = self.n_workers
         if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= max_workers():
             raise InvalidArgumentError(f"workers must be between 1 and {max_workers()}; got {n!r}")
+        if self.start_method not in START_METHODS:
+            raise InvalidArgumentError(
+                f"start_method must be one of {list(START_METHODS)}; got {self.start_method!r}"
+            )
 
     def map(self, fn: Callable[[Job], Any], jobs: Iterable[Job]) -> Iterator[Any]:
         jobs = list(jobs)
         if self.n_workers == 1 or len(jobs) <= 1:
             yield from map(fn, jobs)
             return
-        with get_context("fork").Pool(self.n_workers, initializer=single_threaded_blas) as pool:
+        with get_context(self.start_method).Pool(self.n_workers, initializer=single_threaded_blas) as pool:
             yield from pool.imap(fn, jobs)
 
 
@@ -331,6 +342,14 @@ def _check_workers(client: Any) -> None:
             log.warning("worker %s has %s (here: %s): its rows record it", address, found, mine)
     # Dask's nanny starts remote workers with single-threaded BLAS; make sure of it.
     client.run(single_threaded_blas)
+
+
+def for_rendering(executor: Executor) -> Executor:
+    """``executor``, or for a forking local pool the same pool started by spawning: for work that
+    renders with OpenGL in its workers (``PoolExecutor``)."""
+    if isinstance(executor, PoolExecutor) and executor.start_method == "fork":
+        return PoolExecutor(executor.n_workers, executor.name, "spawn")
+    return executor
 
 
 @contextlib.contextmanager

@@ -218,14 +218,17 @@ def run_jobs(
     workers: int,
     resume: bool,
     progress: bool,
+    renders: bool = False,
 ) -> list[dict[str, str]]:
     """Start (or, with ``resume``, continue) a run in ``out`` and return all its rows: the record
     first (``start_or_resume``), then ``plan(rows done)`` gives (the jobs still to run, the total
     of rows), and each job's rows from ``fn`` on ``executor`` (or ``workers`` local processes)
-    are appended in job order (``append_rows``)."""
-    from mjassist.experiment.executors import open_executor
+    are appended in job order (``append_rows``). ``renders``: the jobs render with OpenGL, so a
+    local pool spawns its workers instead of forking them (``executors.for_rendering``)."""
+    from mjassist.experiment.executors import for_rendering, open_executor
 
     with open_executor(workers) if executor is None else contextlib.nullcontext(executor) as ex:
+        ex = for_rendering(ex) if renders else ex
         path = start_or_resume(out, files.config_file, files.kind, record, files.noun, read_rows, resume)
         done = read_rows(path)
         jobs, total = plan(done)

@@ -300,6 +300,7 @@ def run_study(
         workers=workers,
         resume=resume,
         progress=progress,
+        renders=config.world == World.SPATIAL.value,  # depth cameras: spawn, never fork
     )
     from mjassist.experiment.report import write_report
 
