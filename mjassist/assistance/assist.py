@@ -57,6 +57,27 @@ HOME_GAIN_PER_S = 8.0  # homing onto the grasp once the keys are released: 5 mm 
 INTENT_OPTIONS = ("cost", "beta", "cap", "idle_relax", "hysteresis", "hindsight_beta_per_m")
 
 
+def check_assistant_inputs(
+    owner: str, bank_dt_s: float, schedule: object, gains: object, intent_options: dict[str, Any]
+) -> None:
+    """What both worlds' assistants check alike (``owner`` names the class): ``schedule`` a
+    CostSchedule, ``gains`` None or a GainTable for the bank's control step ``bank_dt_s``,
+    ``intent_options`` among ``INTENT_OPTIONS`` and valid (``intent.check_options``)."""
+    if not isinstance(schedule, CostSchedule):
+        raise InvalidTypeError(f"schedule must be a CostSchedule; got {type(schedule).__name__}")
+    if gains is not None:
+        if not isinstance(gains, GainTable):
+            raise InvalidTypeError(f"gains must be a GainTable or None; got {type(gains).__name__}")
+        if not math.isclose(gains.dt_s, bank_dt_s):
+            raise InvalidArgumentError(
+                f"gains are for a {gains.dt_s} s control step but the bank's is {bank_dt_s} s"
+            )
+    unknown = sorted(set(intent_options) - set(INTENT_OPTIONS))
+    if unknown:
+        raise InvalidTypeError(f"unknown {owner} option(s) {unknown}; choose from {list(INTENT_OPTIONS)}")
+    check_options(**intent_options)
+
+
 class Assistant:
     """Stateful shared controller over one trajectory bank; ``reset`` before each reach.
 
@@ -89,21 +110,7 @@ class Assistant:
         self.mode = Mode.parse(mode)
         if not isinstance(bank, TrajectoryBank):
             raise InvalidTypeError(f"bank must be a TrajectoryBank; got {type(bank).__name__}")
-        if not isinstance(schedule, CostSchedule):
-            raise InvalidTypeError(f"schedule must be a CostSchedule; got {type(schedule).__name__}")
-        if gains is not None:
-            if not isinstance(gains, GainTable):
-                raise InvalidTypeError(f"gains must be a GainTable or None; got {type(gains).__name__}")
-            if not math.isclose(gains.dt_s, bank.dt_s):
-                raise InvalidArgumentError(
-                    f"gains are for a {gains.dt_s} s control step but the bank's is {bank.dt_s} s"
-                )
-        unknown = sorted(set(intent_options) - set(INTENT_OPTIONS))
-        if unknown:
-            raise InvalidTypeError(
-                f"unknown Assistant option(s) {unknown}; choose from {list(INTENT_OPTIONS)}"
-            )
-        check_options(**intent_options)
+        check_assistant_inputs("Assistant", bank.dt_s, schedule, gains, intent_options)
         pull = _real("pull", pull, lo=0.0, hi=MAX_PULL)
         blend_margin = _real("blend_margin", blend_margin, lo=0.0)
         basin_m = _real("basin_m", basin_m, lo=0.0, lo_open=True)

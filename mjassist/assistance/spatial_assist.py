@@ -25,10 +25,16 @@ from mjassist.assistance.arbitration import (
     ManualArbitration,
     checked_arbitration,
 )
-from mjassist.assistance.assist import HOME_GAIN_PER_S, INTENT_OPTIONS, MAX_SPEED_M_S, PUSH_COS, TOP_SPEED_M_S
+from mjassist.assistance.assist import (
+    HOME_GAIN_PER_S,
+    MAX_SPEED_M_S,
+    PUSH_COS,
+    TOP_SPEED_M_S,
+    check_assistant_inputs,
+)
 from mjassist.assistance.command import StepInfo
 from mjassist.assistance.guide import GUIDE_RADIUS_M
-from mjassist.assistance.intent import IntentEstimate, check_options
+from mjassist.assistance.intent import IntentEstimate
 from mjassist.assistance.lqr import PAPER_SCHEDULE, CostSchedule, GainTable, solve_gains
 from mjassist.assistance.spatial_arbitration import SPATIAL_ARBITRATIONS
 from mjassist.assistance.spatial_clearance import ClearanceGuard
@@ -44,7 +50,7 @@ from mjassist.assistance.spatial_intent import (
 from mjassist.assistance.spatial_trajectory import SpatialTrajectoryBank
 from mjassist.checks import flag as _flag
 from mjassist.checks import real as _real
-from mjassist.errors import InvalidArgumentError, InvalidTypeError, NumericalError
+from mjassist.errors import InvalidTypeError, NumericalError
 from mjassist.hands.spatial import turn_toward
 from mjassist.names import Mode
 
@@ -91,21 +97,7 @@ class SpatialAssistant:
         self.clearance = clearance
         if not isinstance(bank, SpatialTrajectoryBank):
             raise InvalidTypeError(f"bank must be a SpatialTrajectoryBank; got {type(bank).__name__}")
-        if not isinstance(schedule, CostSchedule):
-            raise InvalidTypeError(f"schedule must be a CostSchedule; got {type(schedule).__name__}")
-        if gains is not None:
-            if not isinstance(gains, GainTable):
-                raise InvalidTypeError(f"gains must be a GainTable or None; got {type(gains).__name__}")
-            if not math.isclose(gains.dt_s, bank.dt_s):
-                raise InvalidArgumentError(
-                    f"gains are for a {gains.dt_s} s control step but the bank's is {bank.dt_s} s"
-                )
-        unknown = sorted(set(intent_options) - set(INTENT_OPTIONS))
-        if unknown:
-            raise InvalidTypeError(
-                f"unknown SpatialAssistant option(s) {unknown}; choose from {list(INTENT_OPTIONS)}"
-            )
-        check_options(**intent_options)
+        check_assistant_inputs("SpatialAssistant", bank.dt_s, schedule, gains, intent_options)
         self.pull = _real("pull", pull, lo=0.0, hi=MAX_PULL)
         self.blend_margin = _real("blend_margin", blend_margin, lo=0.0)
         self.basin_m = _real("basin_m", basin_m, lo=0.0, lo_open=True)

@@ -35,7 +35,6 @@ import logging
 import math
 import numbers
 from pathlib import Path
-from time import perf_counter
 
 import mujoco
 import numpy as np
@@ -55,10 +54,10 @@ from mjassist.viz.video import (
     SELECTED_RGBA,
     TARGET_RGBA,
     USER_RGBA,
-    Mp4Writer,
     _check_even,
     _check_int,
     _check_path,
+    write_frames,
 )
 
 log_ = logging.getLogger(__name__)
@@ -444,25 +443,15 @@ def render_spatial_trial(
     path, every = _check_path(path), _check_int("every", every, lo=1)
     width, height = _check_even(width, height)
     check_output_folder(path)
-    if fps is None:
-        fps = 1.0 / (every * log.dt_s)
-    elif isinstance(fps, bool) or not isinstance(fps, numbers.Real):
-        raise InvalidTypeError(f"fps must be a number (frames per second) or None; got {fps!r}")
-    elif not 0.0 < float(fps) <= 1000.0:
-        raise InvalidArgumentError(f"fps must be in (0, 1000] frames per second; got {fps!r}")
-    n = math.ceil(len(log) / every)
-    log_.info("rendering %d frames (%dx%d, %.4g fps) to %s", n, width, height, fps, path)
-    start = perf_counter()
-    # The renderer first: it checks the size and camera before ffmpeg is started.
-    with (
-        SpatialTrialRenderer(log, width=width, height=height, camera=camera, shadows=shadows) as renderer,
-        Mp4Writer(path, width=width, height=height, fps=float(fps)) as writer,
-    ):
-        for i in range(0, len(log), every):
-            writer.write(renderer.frame(i))
-    elapsed = perf_counter() - start
-    log_.info("wrote %s: %d frames in %.1f s (%.1f frames/s)", path, n, elapsed, n / elapsed)
-    return path
+    return write_frames(
+        log,
+        path,
+        lambda: SpatialTrialRenderer(log, width=width, height=height, camera=camera, shadows=shadows),
+        width=width,
+        height=height,
+        fps=fps,
+        every=every,
+    )
 
 
 def check_output_folder(path: Path) -> None:

@@ -25,7 +25,7 @@ from __future__ import annotations
 import logging
 import math
 import numbers
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from time import perf_counter
 from typing import Any
@@ -227,6 +227,30 @@ def render_trial(
     _check_log(log)
     path, every = _check_path(path), _check_int("every", every, lo=1)
     width, height = _check_even(width, height)
+    return write_frames(
+        log,
+        path,
+        lambda: TrialRenderer(log, width=width, height=height, camera=camera, shadows=shadows),
+        width=width,
+        height=height,
+        fps=fps,
+        every=every,
+    )
+
+
+def write_frames(
+    log: TrialLog,
+    path: Path,
+    make_renderer: Callable[[], Any],
+    *,
+    width: int,
+    height: int,
+    fps: float | None,
+    every: int,
+) -> Path:
+    """Encode every ``every``-th step of ``log`` as rendered by ``make_renderer()`` (a context
+    manager with ``frame(i)``, (height, width, 3) uint8) to the checked ``path``; ``fps`` checked
+    here, real time if None. Either world's trial video."""
     if fps is None:
         fps = 1.0 / (every * log.dt_s)
     elif isinstance(fps, bool) or not isinstance(fps, numbers.Real):
@@ -237,10 +261,7 @@ def render_trial(
     log_.info("rendering %d frames (%dx%d, %.4g fps) to %s", n, width, height, fps, path)
     start = perf_counter()
     # The renderer first: it checks the size and camera before ffmpeg is started.
-    with (
-        TrialRenderer(log, width=width, height=height, camera=camera, shadows=shadows) as renderer,
-        Mp4Writer(path, width=width, height=height, fps=float(fps)) as writer,
-    ):
+    with make_renderer() as renderer, Mp4Writer(path, width=width, height=height, fps=float(fps)) as writer:
         for i in range(0, len(log), every):
             writer.write(renderer.frame(i))
     elapsed = perf_counter() - start
