@@ -7,6 +7,8 @@
 - ``intent_switches``: ``switch`` events; ``time_to_correct_intent_s``: from the first key press
   to the first step the intended candidate was selected; ``correct_intent_fraction``: the share
   of steps from the first press to the close with it selected (both NaN in manual mode).
+- ``outcome``: one of ``OUTCOMES``: success; failed_grasp (judged, not lifted); timeout (the reach
+  ran out of time); abandoned (given up in the viewer before the verdict).
 """
 
 from __future__ import annotations
@@ -22,7 +24,9 @@ from mjassist.experiment.trial_log import TrialLog
 from mjassist.geometry import se2
 from mjassist.geometry.space import SE2, SE3
 
-OUTCOMES = ("success", "failed_grasp", "timeout")
+# ``abandoned``: a person gave the trial up before its verdict (restart, next target, new scene or
+# quit in the viewer), which is not the operator running out of time
+OUTCOMES = ("success", "failed_grasp", "timeout", "abandoned")
 
 
 @dataclass(frozen=True)
@@ -70,7 +74,12 @@ def metrics(log: TrialLog) -> TrialMetrics:
         to_correct = float(hits[0] * log.dt_s) if len(hits) else math.nan
         fraction = float(np.mean(window == log.intended)) if len(window) else math.nan
     success = bool(log.events_of("success"))
-    outcome = "success" if success else ("failed_grasp" if closes else "timeout")
+    if success:
+        outcome = "success"
+    elif log.abandoned and not log.events_of("grasp"):
+        outcome = "abandoned"
+    else:
+        outcome = "failed_grasp" if closes else "timeout"
     return TrialMetrics(
         success=success,
         outcome=outcome,

@@ -90,8 +90,7 @@ class SpatialTrialStepper:
             command, info = self.assistant.step(
                 tcp, SpatialUserInput(user, keys.turn_rad_s, keys.close, keys.open)
             )
-            for e in info.events:
-                rec.event(t, e)
+            rec.assist_events(t, info.events, self.selected, info.selected)
             ctrl = command.targets
             self.selected, self.weight = info.selected, info.weight
             rec.step_info(info.selected, info.weight, info.costs, info.belief)
@@ -112,6 +111,7 @@ class SpatialTrialStepper:
             self.weight = 0.0
             rec.step_info(rec.selected[-1], 0.0, rec.costs[-1], rec.belief[-1])
         rec.step(t, data.qpos, tcp, aperture, key, user, ctrl, self.setup.scene.object_poses(data))
+        rec.mode.append(self.assistant.mode.value)
         self.ctrl, self.user = ctrl, user
         self.ticks += 1
         return True

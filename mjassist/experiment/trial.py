@@ -94,8 +94,7 @@ class TrialStepper:
             command, info = self.assistant.step(
                 tcp, UserInput(user, keys.turn * KEYPAD_TURN_RAD_S, keys.close, keys.open)
             )
-            for e in info.events:
-                rec.event(t, e)
+            rec.assist_events(t, info.events, self.selected, info.selected)
             ctrl = command.targets
             self.selected, self.weight = info.selected, info.weight
             rec.step_info(info.selected, info.weight, info.costs, info.belief)
@@ -120,6 +119,7 @@ class TrialStepper:
             self.weight = 0.0
             rec.step_info(rec.selected[-1], 0.0, rec.costs[-1], rec.belief[-1])
         rec.step(t, data.qpos, tcp, aperture, key, user, ctrl, self.setup.scene.object_poses(data))
+        rec.mode.append(self.assistant.mode.value)
         self.ctrl, self.user = ctrl, user
         self.ticks += 1
         return True
@@ -211,10 +211,16 @@ class Recorder:
         self.costs: list[np.ndarray] = []
         self.belief: list[np.ndarray] = []
         self.object_pose: list[np.ndarray] = []
+        self.mode: list[str] = []  # the mode that acted at each step
         self.events: list[Event] = []
 
     def event(self, t: float, kind: str, detail: str = "") -> None:
         self.events.append(Event(float(t), kind, detail))
+
+    def assist_events(self, t: float, kinds: tuple[str, ...], before: int, after: int) -> None:
+        """The assistant's events of one step; a switch says from which candidate to which."""
+        for kind in kinds:
+            self.event(t, kind, f"{before} -> {after}" if kind == "switch" else "")
 
     def step_info(self, selected: int, weight: float, costs: np.ndarray, belief: np.ndarray) -> None:
         self.selected.append(int(selected))
@@ -279,4 +285,5 @@ class Recorder:
             events=tuple(self.events),
             object_pose=arr(self.object_pose, (len(setup.scene.objects), pose_w)),
             timeout_s=float(timeout_s),
+            step_mode=np.array(self.mode, "<U9"),
         )

@@ -26,12 +26,20 @@ EVENT_KINDS = (
     "success",
     "timeout",
     "no_candidates",
+    # what a person at the viewer did (the teleop session): assistance toggled, the trial given up
+    # (its detail the reason: restart, next_target, new_scene, quit)
+    "assist_on",
+    "assist_off",
+    "abandoned",
 )
+ABANDON_REASONS = ("restart", "next_target", "new_scene", "quit")
 
 
 @dataclass(frozen=True)
 class Event:
-    """Something that happened at ``time_s``: ``kind`` one of ``EVENT_KINDS``, with a short detail."""
+    """Something that happened at ``time_s``: ``kind`` one of ``EVENT_KINDS``, with a short detail
+    (a ``switch``'s is ``"<from> -> <to>"``, the candidates' indices in the bank; an
+    ``abandoned``'s one of ``ABANDON_REASONS``; ``assist_on``'s the mode turned on)."""
 
     time_s: float
     kind: str
@@ -52,6 +60,9 @@ class TrialLog:
     ``costs`` and ``belief`` (n, m); ``object_pose`` (n, k, 3) every object's pose (x, z, theta),
     by object id (empty (n, 0, 3) in logs made before it was recorded). ``events`` in time order.
     ``timeout_s`` the reach's time limit (NaN if unknown, as in the viewer's teleop).
+    ``step_mode`` (n,) the mode that acted at each step (a teleop trial toggled with the
+    assistance key runs in two; empty in logs made before it was recorded: ``modes`` fills it
+    with ``mode``).
     """
 
     scene: Scene
@@ -77,6 +88,19 @@ class TrialLog:
     events: tuple[Event, ...]
     object_pose: FloatArray = field(default_factory=lambda: np.zeros((0, 0, 3)))
     timeout_s: float = math.nan
+    step_mode: np.ndarray = field(default_factory=lambda: np.zeros(0, "<U9"))
+
+    @property
+    def modes(self) -> np.ndarray:
+        """(n,) the mode (a ``Mode`` value) that acted at each step."""
+        if len(self.step_mode) == len(self.time_s):
+            return self.step_mode
+        return np.full(len(self.time_s), self.mode, "<U9")
+
+    @property
+    def abandoned(self) -> bool:
+        """Whether the person gave the trial up before its verdict (an ``abandoned`` event)."""
+        return bool(self.events_of("abandoned"))
 
     def __len__(self) -> int:
         return len(self.time_s)
