@@ -112,6 +112,7 @@ class SpatialTrialStepper:
             rec.step_info(rec.selected[-1], 0.0, rec.costs[-1], rec.belief[-1])
         rec.step(t, data.qpos, tcp, aperture, key, user, ctrl, self.setup.scene.object_poses(data))
         rec.mode.append(self.assistant.mode.value)
+        rec.phase.append(self.phase.value)
         self.ctrl, self.user = ctrl, user
         self.ticks += 1
         return True

@@ -120,6 +120,7 @@ class TrialStepper:
             rec.step_info(rec.selected[-1], 0.0, rec.costs[-1], rec.belief[-1])
         rec.step(t, data.qpos, tcp, aperture, key, user, ctrl, self.setup.scene.object_poses(data))
         rec.mode.append(self.assistant.mode.value)
+        rec.phase.append(self.phase.value)
         self.ctrl, self.user = ctrl, user
         self.ticks += 1
         return True
@@ -212,6 +213,7 @@ class Recorder:
         self.belief: list[np.ndarray] = []
         self.object_pose: list[np.ndarray] = []
         self.mode: list[str] = []  # the mode that acted at each step
+        self.phase: list[str] = []  # the phase each step ended in
         self.events: list[Event] = []
 
     def event(self, t: float, kind: str, detail: str = "") -> None:
@@ -286,4 +288,5 @@ class Recorder:
             object_pose=arr(self.object_pose, (len(setup.scene.objects), pose_w)),
             timeout_s=float(timeout_s),
             step_mode=np.array(self.mode, "<U9"),
+            step_phase=np.array(self.phase, "<U5"),
         )

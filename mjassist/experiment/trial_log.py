@@ -62,7 +62,8 @@ class TrialLog:
     ``timeout_s`` the reach's time limit (NaN if unknown, as in the viewer's teleop).
     ``step_mode`` (n,) the mode that acted at each step (a teleop trial toggled with the
     assistance key runs in two; empty in logs made before it was recorded: ``modes`` fills it
-    with ``mode``).
+    with ``mode``). ``step_phase`` (n,) the phase (a ``Phase`` value: reach, grip, lift, hold,
+    done) each step ended in (empty in older logs: ``phases`` gives "" then).
     """
 
     scene: Scene
@@ -89,6 +90,7 @@ class TrialLog:
     object_pose: FloatArray = field(default_factory=lambda: np.zeros((0, 0, 3)))
     timeout_s: float = math.nan
     step_mode: np.ndarray = field(default_factory=lambda: np.zeros(0, "<U9"))
+    step_phase: np.ndarray = field(default_factory=lambda: np.zeros(0, "<U5"))
 
     @property
     def modes(self) -> np.ndarray:
@@ -96,6 +98,13 @@ class TrialLog:
         if len(self.step_mode) == len(self.time_s):
             return self.step_mode
         return np.full(len(self.time_s), self.mode, "<U9")
+
+    @property
+    def phases(self) -> np.ndarray:
+        """(n,) the phase each step ended in ("" where the log did not record it)."""
+        if len(self.step_phase) == len(self.time_s):
+            return self.step_phase
+        return np.full(len(self.time_s), "", "<U5")
 
     @property
     def abandoned(self) -> bool:
