@@ -1,7 +1,8 @@
 """Rerun recordings of a scene and what was sensed of it, in either world.
 
 ``record_scene(scene, "scene.rrd", features=...)`` writes one ``.rrd`` file (its own
-``rerun.RecordingStream``, no viewer). The entity hierarchy is the trial recordings' (see
+``rerun.RecordingStream``, no viewer; written atomically, as ``recording.AtomicRecording`` writes).
+The entity hierarchy is the trial recordings' (see
 ``recording``): the support at ``/world/floor`` (planar, a line) or ``/world/table`` (spatial, a
 box), each object at ``/world/objects/<name>``, the sensed surface at ``/world/features/points``
 and ``/world/features/normals``. Spatial scenes are logged in 3D, world frame, m: each object's
@@ -14,7 +15,6 @@ recordings' 2D conventions (world (x, z) logged as (x, -z)).
 from __future__ import annotations
 
 from pathlib import Path
-from types import TracebackType
 
 import numpy as np
 import rerun as rr
@@ -27,7 +27,7 @@ from mjassist.perception.features import SurfaceFeatures
 from mjassist.perception.surface3d import SpatialFeatures
 from mjassist.scene.scene import Scene
 from mjassist.scene.spatial_scene import TABLE_GEOM, SpatialScene
-from mjassist.viz.recording import FLOOR_HALF_WIDTH_M, THIN, TIMELINE, _check_path, _xy, open_stream
+from mjassist.viz.recording import FLOOR_HALF_WIDTH_M, THIN, TIMELINE, AtomicRecording, _xy
 from mjassist.viz.render import NORMAL_TICK_M, SPATIAL_TICK_M, curvature_rgba, spatial_curvature_rgba
 
 POINT_RADIUS_M = 0.0012
@@ -48,8 +48,9 @@ def _xyzw(quat_wxyz: FloatArray) -> FloatArray:
     return np.asarray(quat_wxyz, dtype=np.float64)[..., [1, 2, 3, 0]]
 
 
-class SceneRecording:
-    """A ``.rrd`` file of one scene being written; closing it flushes and disconnects.
+class SceneRecording(AtomicRecording):
+    """A ``.rrd`` file of one scene being written; a clean close moves the complete file to
+    ``path`` (see ``AtomicRecording``).
 
     >>> with SceneRecording("out/scene.rrd", scene) as rec:
     ...     rec.log_scene(features)
@@ -62,25 +63,11 @@ class SceneRecording:
         if not isinstance(scene, Scene | SpatialScene):
             raise InvalidTypeError(f"scene must be a Scene or SpatialScene; got {type(scene).__name__}")
         self.scene = scene
-        self.path = _check_path(path)
-        spatial = isinstance(scene, SpatialScene)
-        self.stream = open_stream(self.path, application_id, scene_blueprint(spatial=spatial))
+        super().__init__(path, application_id, scene_blueprint(spatial=isinstance(scene, SpatialScene)))
         self.stream.send_recording_name(f"scene {scene.source}")
-        self._open = True
 
     def __enter__(self) -> SceneRecording:
         return self
-
-    def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self.close()
-
-    def close(self) -> None:
-        if self._open:
-            self._open = False
-            self.stream.flush()
-            self.stream.disconnect()
 
     def log_scene(self, features: SurfaceFeatures | SpatialFeatures | None = None) -> None:
         """The support, every object at its settled pose (at sim_time 0) and the features."""

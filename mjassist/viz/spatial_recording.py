@@ -1,5 +1,6 @@
-"""Rerun recordings of spatial trials: ``record_spatial_trial(log, "trial.rrd")``, ``recording``'s
-sibling in 3D (one ``.rrd`` file, its own ``rerun.RecordingStream``, no viewer).
+"""Rerun recordings of spatial trials: ``record_spatial_trial(log, "trial.rrd", video="trial.mp4")``,
+``recording``'s sibling in 3D (one ``.rrd`` file, its own ``rerun.RecordingStream``, no viewer,
+written atomically: ``recording.AtomicRecording``).
 
 The scene is logged as ``scene_recording`` logs a spatial scene (and by its code): world frame,
 z up, m; each object's mesh static under a ``Transform3D`` that carries its pose. Everything on a
@@ -7,32 +8,30 @@ timeline is on ``sim_time`` (s from the trial's start, ``log.time_s``). Candidat
 column of ``log.costs``, i.e. the index into ``log.plan.bank``. Quaternions are logged in rerun's
 (x, y, z, w) order.
 
-Entity paths (static: logged once, timeless; step: one row per control step):
+Entity paths (static: logged once, timeless; step: one row per control step): ``/trial``,
+``/step``, ``/events``, ``/events/phase``, ``/video``, ``/intent/...`` and ``/assist/weight`` as in
+``recording`` (the held key's text from ``spatial_video.key_label``), and
 
-- ``/trial``: TextDocument (static), markdown summary (mode, operator, target, intended, sizes).
 - ``/world``: ViewCoordinates (static), right-handed, z up.
 - ``/world/table``: Boxes3D (static); ``/world/objects/<name>/mesh``: Mesh3D (static) under
   ``/world/objects/<name>``: Transform3D (step, from ``log.object_pose``).
 - ``/world/features/points``: Points3D, ``/world/features/normals``: Arrows3D (static), the
   sensed surface coloured by curvature.
 - ``/world/candidates/<k>``: Transform3D (static) at candidate k's grasp pose, with
-  ``/world/candidates/<k>/hand``: Boxes3D (static, wireframe) of the open hand in that frame;
-  the intended one thicker and labelled.
+  ``/world/candidates/<k>/hand``: Boxes3D (static, wireframe) of the open hand in that frame,
+  labelled with k (shown); the intended one thicker, labelled ``"k intended"``.
 - ``/world/trajectories/<k>``: LineStrips3D (static), trajectory k's valid waypoints.
 - ``/world/gripper``: Transform3D (step), the TCP pose, with TransformAxes3D (static);
   ``/world/gripper/hand``: Boxes3D (step) of the hand at the logged aperture, in the TCP frame.
 - ``/world/tcp_path``: LineStrips3D (static), the TCP's whole path.
 - ``/world/input/user``, ``/world/input/command``: Arrows3D (step) at the TCP, the user's and
   the commanded linear velocity, ``ARROW_S`` seconds of motion long.
-- ``/intent/cost/<k>``, ``/intent/belief/<k>``: Scalars (step); ``/intent/selected``: Scalars
-  (step), -1 for none; ``/assist/weight``: Scalars (step) in [0, 1].
 - ``/input/keys/direction``: Scalars (step), the held keypad digit (5 none); ``/input/keys/vertical``:
   Scalars (step), +1 for ``+`` (up), -1 for ``-`` (down), 0 for neither (``spatial_keys``' codes).
-- ``/events``: TextLog at each event's time, ``"<kind>: <detail>"``.
 
-The default blueprint: the 3D world view on the left, its eye where the video's camera is
-(``spatial_video.trial_camera``); cost, belief, selected + weight and keys time series and a tab
-of events / trial summary on the right.
+The default blueprint (``recording.trial_blueprint``): the 3D world view on the left, its eye where
+the video's camera is (``spatial_video.trial_camera``), the video beside it (if given); cost,
+belief, selected + weight and keys time series and tabs of events, steps and the trial's document.
 """
 
 from __future__ import annotations
@@ -45,17 +44,28 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from mjassist.errors import InvalidArgumentError, InvalidTypeError
+from mjassist.errors import InvalidTypeError
 from mjassist.experiment.trial_log import TrialLog
 from mjassist.scene.spatial_scene import SpatialScene
-from mjassist.viz.recording import PALETTE, THICK, THIN, TIMELINE, _check_path, open_stream
+from mjassist.viz.recording import (
+    PALETTE,
+    THICK,
+    THIN,
+    TIMELINE,
+    AtomicRecording,
+    TrialVideo,
+    _check_application_id,
+    _check_path,
+    log_trial_annotations,
+    trial_blueprint,
+)
 from mjassist.viz.render import spatial_hand_boxes
 from mjassist.viz.scene_recording import SceneRecording, _xyzw
 from mjassist.viz.spatial_video import (
     ARROW_S,
     camera_eye,
-    check_output_folder,
     check_spatial_log,
+    key_label,
     spatial_parts,
     trial_camera,
 )
@@ -67,47 +77,50 @@ TCP_PATH_RGB = [40, 40, 40]
 HAND_RGB = [60, 60, 70]
 
 
-def spatial_trial_blueprint(eye: tuple[np.ndarray, np.ndarray] | None = None) -> rrb.Blueprint:
-    """3D world view (its eye at ``eye`` = (position, look target) (3,), (3,) m, if given) left;
-    time series, events and summary right."""
+def spatial_trial_blueprint(
+    eye: tuple[np.ndarray, np.ndarray] | None = None, *, video: bool = False
+) -> rrb.Blueprint:
+    """3D world view (its eye at ``eye`` = (position, look target) (3,), (3,) m, if given) left,
+    the video beside it (if ``video``); time series, events, steps and the document right."""
     controls = None
     if eye is not None:
         controls = rrb.EyeControls3D(position=eye[0], look_target=eye[1], eye_up=[0.0, 0.0, 1.0])
     world = rrb.Spatial3DView(origin="/world", name="World (z up, m)", eye_controls=controls)
-    plots = rrb.Vertical(
-        rrb.TimeSeriesView(origin="/intent/cost", name="Cost per candidate"),
-        rrb.TimeSeriesView(origin="/intent/belief", name="Belief per candidate"),
-        rrb.TimeSeriesView(name="Selected, weight", contents=["/intent/selected", "/assist/weight"]),
-        rrb.TimeSeriesView(origin="/input/keys", name="Keys (digit; +1 up, -1 down)"),
-        rrb.Tabs(rrb.TextLogView(origin="/events", name="Events"), rrb.TextDocumentView(origin="/trial")),
-    )
-    return rrb.Blueprint(
-        rrb.Horizontal(world, plots, column_shares=[3, 2]),
-        rrb.TimePanel(timeline=TIMELINE),
-        collapse_panels=True,
-    )
+    keys = rrb.TimeSeriesView(origin="/input/keys", name="Keys (digit; +1 up, -1 down)")
+    return trial_blueprint(world, video=video, series=(keys,))
 
 
 class SpatialTrialRecording(SceneRecording):
-    """A ``.rrd`` file of one spatial trial being written; closing it flushes and disconnects.
+    """A ``.rrd`` file of one spatial trial being written (see ``recording.AtomicRecording``).
     The scene goes through ``SceneRecording``'s spatial logging, on this recording's stream.
+    ``video``: the trial's MP4 (``render_spatial_trial`` of this log, real time), or None.
+    Bad input raises here, before anything is written.
 
-    >>> with SpatialTrialRecording("out/trial.rrd", log) as rec:
+    >>> with SpatialTrialRecording("out/trial.rrd", log, video="out/trial.mp4") as rec:
     ...     rec.log_trial()
     """
 
-    def __init__(self, path: str | Path, log: TrialLog, *, application_id: str = "mjassist") -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        log: TrialLog,
+        *,
+        application_id: str = "mjassist",
+        video: str | Path | TrialVideo | None = None,
+    ) -> None:
         # Not ``SceneRecording.__init__``: the same attributes, with the trial's blueprint.
-        if not isinstance(application_id, str) or not application_id:
-            raise InvalidArgumentError(f"application_id must be a non-empty str; got {application_id!r}")
+        _check_path(path)
+        _check_application_id(application_id)
         self.log = check_spatial_log(log)
         scene, self.bank = spatial_parts(log)
         self.scene: SpatialScene = scene
-        self.path = _check_path(path)
+        self.video = video if video is None or isinstance(video, TrialVideo) else TrialVideo.read(video)
+        if self.video is not None:
+            self.video.frame_steps(log)
         cam = trial_camera(log, width=640, height=480, panel=False)
-        blueprint = spatial_trial_blueprint((camera_eye(cam), np.asarray(cam.lookat, dtype=np.float64)))
-        self.stream = open_stream(self.path, application_id, blueprint)
-        self._open = True
+        eye = (camera_eye(cam), np.asarray(cam.lookat, dtype=np.float64))
+        blueprint = spatial_trial_blueprint(eye, video=self.video is not None)
+        AtomicRecording.__init__(self, path, application_id, blueprint)
 
     def __enter__(self) -> SpatialTrialRecording:
         return self
@@ -116,13 +129,14 @@ class SpatialTrialRecording(SceneRecording):
         """Log the whole trial: summary, scene and features, candidates, then the steps."""
         log, s = self.log, self.stream
         target = self.scene.objects[log.target_object].name if log.target_object >= 0 else "none"
-        s.send_recording_name(f"{log.mode} / {log.operator} / target {target} (spatial)")
         summary = (
             f"mode `{log.mode}`, operator `{log.operator}`, target `{target}`, intended candidate "
             f"{log.intended}; {len(log)} steps of {log.dt_s} s, {len(self.bank)} candidates, "
-            f"{len(log.features)} features"
+            f"{len(log.features)} features (spatial)"
         )
-        s.log("/trial", rr.TextDocument(summary, media_type=rr.MediaType.MARKDOWN), static=True)
+        keys = [key_label(k) for k in log.key]
+        outcome = log_trial_annotations(s, log, summary, keys, self.video)
+        s.send_recording_name(f"{log.mode} / {log.operator} / target {target} (spatial): {outcome}")
         s.log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self.log_scene(log.features)  # type: ignore[arg-type]  # SpatialFeatures on a spatial log
         n_objects = len(self.scene.objects)
@@ -136,7 +150,7 @@ class SpatialTrialRecording(SceneRecording):
         for k, grasp in enumerate(bank.grasps):
             mine = k == log.intended
             rgb, radius = PALETTE[k % len(PALETTE)], THICK if mine else THIN
-            label = f"{k} (intended)" if mine else str(k)
+            label = f"{k} intended" if mine else str(k)
             frame = rr.Transform3D(
                 translation=grasp.pose[:3], quaternion=rr.Quaternion(xyzw=_xyzw(grasp.pose[3:]))
             )
@@ -148,7 +162,8 @@ class SpatialTrialRecording(SceneRecording):
                 colors=rgb,
                 radii=radius,
                 fill_mode=rr.components.FillMode.MajorWireframe,
-                labels=[label] + [""] * (len(centres) - 1),  # one label, on the palm
+                labels=label,  # one label: rerun puts it at the centre of the hand's boxes
+                show_labels=True,
             )
             s.log(f"/world/candidates/{k}/hand", boxes, static=True)
             path = bank.poses[k, : bank.lengths[k], :3]
@@ -197,28 +212,20 @@ class SpatialTrialRecording(SceneRecording):
             s.send_columns(path, times, rr.Scalars.columns(scalars=values))
         s.log("/assist/weight", rr.SeriesLines(names="weight"), static=True)
         s.send_columns("/assist/weight", times, rr.Scalars.columns(scalars=log.weight))
-        if log.events:
-            warn = {"timeout", "no_candidates"}
-            text = [f"{e.kind}: {e.detail}" if e.detail else e.kind for e in log.events]
-            level = [rr.TextLogLevel.WARN if e.kind in warn else rr.TextLogLevel.INFO for e in log.events]
-            event_times = [rr.TimeColumn(TIMELINE, duration=[e.time_s for e in log.events])]
-            s.send_columns("/events", event_times, rr.TextLog.columns(text=text, level=level))
 
 
-def record_spatial_trial(log: TrialLog, path: str | Path, *, application_id: str = "mjassist") -> Path:
-    """Record the spatial trial ``log`` to the ``.rrd`` file ``path`` (folders created) and return
-    the path. Bad input raises before anything is written; a failure mid-way removes the file."""
+def record_spatial_trial(
+    log: TrialLog, path: str | Path, *, video: str | Path | None = None, application_id: str = "mjassist"
+) -> Path:
+    """Record the spatial trial ``log`` to the ``.rrd`` file ``path`` (folders created, written
+    atomically) and return the path. ``video``: the trial's MP4 (``render_spatial_trial`` of this
+    log, real time), embedded with a frame reference per frame, or None. Bad input raises before
+    anything is written; an interrupted write leaves what ``path`` held before."""
     path = _check_path(path)
     if not isinstance(log, TrialLog):
         raise InvalidTypeError(f"log must be a TrialLog; got {type(log).__name__}")
-    check_spatial_log(log)
-    check_output_folder(path)
     start = time.perf_counter()
-    try:
-        with SpatialTrialRecording(path, log, application_id=application_id) as rec:
-            rec.log_trial()
-    except Exception:
-        path.unlink(missing_ok=True)
-        raise
+    with SpatialTrialRecording(path, log, application_id=application_id, video=video) as rec:
+        rec.log_trial()
     logger.info("recorded %d spatial steps to %s in %.2f s", len(log), path, time.perf_counter() - start)
     return path

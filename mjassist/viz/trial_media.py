@@ -27,7 +27,8 @@ def write_trial_video(log: TrialLog, path: str | Path, **options: Any) -> Path:
 
 
 def write_trial_recording(log: TrialLog, path: str | Path, **options: Any) -> Path:
-    """The trial's .rrd (``record_trial`` or ``record_spatial_trial``, with their options)."""
+    """The trial's .rrd (``record_trial`` or ``record_spatial_trial``, with their options:
+    ``video`` the trial's MP4 from ``write_trial_video``, ``application_id``), written atomically."""
     if isinstance(log, TrialLog) and is_spatial(log):
         from mjassist.viz.spatial_recording import record_spatial_trial
 
