@@ -19,16 +19,20 @@ import pytest
 import rerun.chunk as rc
 
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
+from mjassist.experiment.metrics import metrics
 from mjassist.experiment.spatial_operators import SpatialScriptedOperator
 from mjassist.experiment.spatial_setup import SpatialTrialSetup
 from mjassist.experiment.spatial_trial import run_spatial_trial
-from mjassist.experiment.trial_log import TrialLog
-from mjassist.viz.recording import TIMELINE
+from mjassist.experiment.strict import strict_metrics
+from mjassist.experiment.trial_log import Event, TrialLog
+from mjassist.viz.recording import TIMELINE, event_level, event_text
 from mjassist.viz.spatial_recording import record_spatial_trial
 from mjassist.viz.spatial_video import (
+    MARKER_BACK_M,
     SpatialTrialRenderer,
     TextPanel,
     camera_eye,
+    drop_shadow,
     key_label,
     render_spatial_trial,
     trial_camera,
@@ -119,7 +123,7 @@ def test_text_panel_follows_the_log(log: TrialLog) -> None:
         i = int(np.flatnonzero(log.selected >= 0)[0])
         k = int(log.selected[i])
         lines = r.text(i)
-        assert lines[0].startswith(f"{log.mode}  t {log.time_s[i]:5.2f} s  keys {key_label(log.key[i])}")
+        assert lines[0].startswith(f"{log.modes[i]}  t {log.time_s[i]:5.2f} s  keys {key_label(log.key[i])}")
         assert (
             f"selected {k}/{len(log.plan.bank)}  belief {log.belief[i, k]:.2f}  w {log.weight[i]:.2f}"
             in lines[1]
@@ -131,6 +135,67 @@ def test_text_panel_follows_the_log(log: TrialLog) -> None:
         assert np.abs(bare.astype(int) - r.frame(0)).max(-1).mean() > 1.0  # the overlays are drawn
 
 
+def test_text_panel_shows_the_mode_of_each_step_and_the_events_with_their_details(log: TrialLog) -> None:
+    n, t = len(log), log.time_s
+    toggled = np.where(np.arange(n) < n // 2, "manual", log.mode).astype("<U9")
+    added = (Event(t[n // 2], "assist_on", log.mode), Event(t[10], "switch", "3 -> 5"))
+    events = tuple(sorted((*log.events, *added), key=lambda e: e.time_s))
+    abandoned = (*[e for e in log.events if e.kind != "success"], Event(t[-1], "abandoned", "quit"))
+    changed = dataclasses.replace(log, step_mode=toggled, events=events)
+    with SpatialTrialRenderer(changed, width=W, height=H) as r:
+        assert r.text(n // 2 - 1)[0].startswith("manual  t")
+        assert r.text(n // 2)[0].startswith(f"{log.mode}  t")
+        assert f"assist_on ({log.mode})" in r.text(n // 2)[-1] and "switch 3 -> 5" in r.text(11)[-1]
+    with SpatialTrialRenderer(dataclasses.replace(log, events=abandoned), width=W, height=H) as r:
+        assert r.text(n - 1)[-1].endswith("abandoned (quit)")
+
+
+def marker_pixels(log: TrialLog, r: SpatialTrialRenderer) -> np.ndarray:
+    """(m, 2) pixel (column, row) of the candidates' markers in ``r``'s last frame."""
+    return r.renderer.project(np.array([g.pregrasp_pose(MARKER_BACK_M)[:3] for g in log.plan.bank.grasps]))
+
+
+def test_candidates_carry_their_numbers_and_fade_once_the_hand_closed(log: TrialLog) -> None:
+    m, k = len(log.plan.bank), close_step(log)
+    never = dataclasses.replace(log, events=tuple(e for e in log.events if e.kind != "close"))
+    with SpatialTrialRenderer(log, width=W, height=H) as r:
+        before = r.frame(k - 1).astype(int)
+        labels, xy = {label.text: label.box for label in r.renderer.labels}, marker_pixels(log, r)
+        after = r.frame(k + 5).astype(int)
+        kept = {label.text for label in r.renderer.labels}
+    inside = [j for j in range(m) if 0 <= xy[j, 0] < W and 0 <= xy[j, 1] < H]
+    assert len(inside) >= 3 and set(labels) == {str(j) for j in inside}
+    for j in inside:  # beside its marker (moved up or down to clear the others)
+        left, top, right, bottom = labels[str(j)]
+        assert xy[j, 0] < left <= xy[j, 0] + 10 or right == W, j
+        assert abs(0.5 * (top + bottom) - xy[j, 1]) <= 4.5 * (bottom - top), j
+        assert np.abs(before[top:bottom, left:right] - 128).max() > 100, j  # something is drawn there
+    assert kept == {str(log.selected[k + 5]), str(log.intended)} - {"-1"}
+    with SpatialTrialRenderer(never, width=W, height=H) as r:
+        unfaded = r.frame(k + 5).astype(int)
+        assert len(r.renderer.labels) == len(inside)
+    with SpatialTrialRenderer(log, width=W, height=H, overlays=False) as r:
+        bare = r.frame(k + 5).astype(int)
+    faded = np.abs(after - unfaded).max(-1) > 40
+    faded[: math.ceil(TextPanel.reserved(H) * H)] = False  # the panel's events differ too
+    assert faded.sum() > 200
+    # where they differ, the frame after the close is nearer the bare scene: the other
+    # trajectories, markers and labels are gone or faint
+    assert np.abs(after - bare)[faded].mean() < 0.5 * np.abs(unfaded - bare)[faded].mean()
+
+
+def test_the_drop_shadow_falls_straight_under_the_hand(log: TrialLog) -> None:
+    with SpatialTrialRenderer(log, width=W, height=H) as r:
+        bare = r.frame(0)
+        shadow = drop_shadow(r.scene, r._data, log.tcp_pose[0], log.aperture_m[0])
+    assert shadow is not None
+    centre, half, _ = shadow
+    np.testing.assert_allclose(centre[:2], log.tcp_pose[0, :2], atol=1e-9)
+    assert r.scene.table_top_z_m <= centre[2] < log.tcp_pose[0, 2] - 0.05 and half[2] < 1e-3
+    with SpatialTrialRenderer(log, width=W, height=H, shadows=True) as r:
+        assert np.abs(bare.astype(int) - r.frame(0)).max(-1).mean() > 0.5  # real shadows instead
+
+
 @pytest.mark.parametrize(
     ("code", "text"), [(5, "none"), (25, "- down"), (16, "6+ right up"), (3, "3 toward-right"), (99, "?99")]
 )
@@ -139,7 +204,7 @@ def test_key_label(code: int, text: str) -> None:
 
 
 class Readback:
-    """A ``.rrd`` file's chunks by entity path, static and temporal apart."""
+    """A ``.rrd`` file's chunks by entity path, static and temporal apart, and its blueprint's views."""
 
     def __init__(self, path: Path) -> None:
         reader = rc.RrdReader(path)
@@ -150,6 +215,12 @@ class Readback:
             (self.static if chunk.is_static else self.temporal)[chunk.entity_path].append(
                 chunk.to_record_batch()
             )
+        self.views: dict[str, str] = {}  # space origin -> view class
+        for chunk in reader.stream(store=self.blueprints[0]).to_chunks():
+            batch = chunk.to_record_batch()
+            if "ViewBlueprint:space_origin" in batch.schema.names:
+                origin = batch.column("ViewBlueprint:space_origin")[0].as_py()[0]
+                self.views[origin] = batch.column("ViewBlueprint:class_identifier")[0].as_py()[0]
 
     def rows(self, entity: str, component: str) -> tuple[np.ndarray, list]:
         """(times s, values per row) of a temporal component, in time order."""
@@ -160,10 +231,24 @@ class Readback:
         order = np.argsort(ns, kind="stable")
         return ns[order] * 1e-9, [values[i] for i in order]
 
+    def static_value(self, entity: str, component: str) -> list:
+        batch = next(b for b in self.static[entity] if component in b.schema.names)
+        return batch.column(component)[0].as_py()
+
+
+REC_EVERY = 4  # the recording's video: every 4th step at 160x120, to keep it fast
+
 
 @pytest.fixture(scope="module")
-def recording(log: TrialLog, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return record_spatial_trial(log, tmp_path_factory.mktemp("rec") / "nested" / "trial.rrd")
+def recording_video(log: TrialLog, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("rec_video") / "trial.mp4"
+    return render_spatial_trial(log, path, width=160, height=120, every=REC_EVERY, shadows=False)
+
+
+@pytest.fixture(scope="module")
+def recording(log: TrialLog, recording_video: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("rec") / "nested" / "trial.rrd"
+    return record_spatial_trial(log, path, video=recording_video)
 
 
 def test_recording_holds_the_tcp_belief_and_scene_for_every_step(log: TrialLog, recording: Path) -> None:
@@ -193,6 +278,48 @@ def test_recording_holds_the_tcp_belief_and_scene_for_every_step(log: TrialLog, 
     )
     _, text = rec.rows("/events", "TextLog:text")
     assert [s.split(":")[0] for s in np.ravel(text)] == [e.kind for e in log.events]
+
+
+def test_recording_holds_the_video_metrics_steps_labels_and_events(
+    log: TrialLog, recording: Path, recording_video: Path, tmp_path: Path
+) -> None:
+    rec = Readback(recording)
+    assert rec.views["/world"] == "3D" and rec.views["/video"] == "2D" and rec.views["/step"] == "Dataframe"
+    # the video: the MP4 itself and one frame reference per frame, on the steps it shows
+    assert rec.static_value("/video", "AssetVideo:blob") == [list(recording_video.read_bytes())]
+    n_frames, _ = imageio_ffmpeg.count_frames_and_secs(str(recording_video))
+    assert n_frames == math.ceil(len(log) / REC_EVERY)
+    t, stamps = rec.rows("/video", "VideoFrameReference:timestamp")
+    np.testing.assert_allclose(t, log.time_s[::REC_EVERY], atol=1e-9)
+    np.testing.assert_allclose(np.ravel(stamps) * 1e-9, np.arange(n_frames) * REC_EVERY * log.dt_s, atol=1e-6)
+    # the outcome and both metrics
+    m, strict = metrics(log), strict_metrics(log)
+    document = rec.static_value("/trial", "TextDocument:text")[0]
+    assert document.startswith(f"# Outcome: {m.outcome}\n") and m.outcome == "success"
+    assert f"| `grasp_success` | {'yes' if strict.grasp_success else 'no'} |" in document
+    assert f"| `max_displacement_mm` | {strict.max_displacement_mm:.4g} |" in document
+    assert rec.static_value("/trial", "strict_position_error_mm") == [strict.position_error_mm]
+    # per step: phase, mode and the held key as text
+    assert len(set(log.phases)) > 1 and "" not in set(log.phases)  # the trial runner records phases
+    for component, want in (("phase", log.phases), ("mode", log.modes), ("key", map(key_label, log.key))):
+        t, values = rec.rows("/step", component)
+        np.testing.assert_allclose(t, log.time_s, atol=1e-9)
+        assert [v[0] for v in values] == list(want), component
+    _, changes = rec.rows("/events/phase", "TextLog:text")
+    assert len(changes) == 1 + int(np.sum(log.phases[1:] != log.phases[:-1]))
+    # numbered candidates, the intended one marked
+    for k in range(len(log.plan.bank)):
+        label = rec.static_value(f"/world/candidates/{k}/hand", "Boxes3D:labels")
+        assert label == ([f"{k} intended"] if k == log.intended else [str(k)])
+        assert rec.static_value(f"/world/candidates/{k}/hand", "Boxes3D:show_labels") == [True]
+    # events with their details and levels
+    _, text = rec.rows("/events", "TextLog:text")
+    _, level = rec.rows("/events", "TextLog:level")
+    assert np.ravel(text).tolist() == [event_text(e) for e in log.events]
+    assert np.ravel(level).tolist() == [str(event_level(e.kind)) for e in log.events]
+    # without the video, none of it
+    plain = Readback(record_spatial_trial(log, tmp_path / "plain.rrd"))
+    assert "/video" not in plain.static and "/video" not in plain.views
 
 
 def test_recording_verifies_with_the_rerun_cli(recording: Path) -> None:

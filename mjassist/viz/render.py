@@ -1,12 +1,24 @@
 """Offscreen rendering of scenes with overlays (sensed features, grasp candidates, polylines,
-arrows) drawn into MuJoCo's scene as extra ``mjvGeom``s, and a text line composited on the pixels."""
+arrows) drawn into MuJoCo's scene as extra ``mjvGeom``s, and text (a panel of lines, labels at
+projected points) composited on the pixels.
+
+Text is drawn from a ``GlyphAtlas``: the printable ASCII glyphs of DejaVu Sans Mono rasterised
+once per size by matplotlib's Agg canvas (public, antialiased, GL-independent) and laid out on the
+font's monospace advance with numpy. Agg's own per-frame layout cost 15-55 ms a frame on this
+project's panels; the atlas under 1 ms. MuJoCo's ``mjGEOM_LABEL`` font drops digit strokes below
+150 % and is fixed with the renderer, illegible at 320x240.
+"""
 
 from __future__ import annotations
 
+import copy
 import itertools
+import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -31,6 +43,17 @@ FLAT_CURVATURE = 20.0  # 1/m: below this a feature is drawn as flat (radius > 5 
 SPATIAL_FLAT_CURVATURE, SPATIAL_CURVATURE_SPAN = 10.0, 50.0
 SPATIAL_TICK_M = 0.006
 TEXT_BOX_ALPHA = 0.6  # opacity of the black box behind ``draw_text`` text
+FONT_FAMILY = "DejaVu Sans Mono"  # ships with matplotlib: the same glyphs on every machine
+TEXT_MARGIN_PX = 4  # the text panel's distance from the frame's top-left corner
+LINE_PITCH_EM = 1.78  # the panel's line spacing: each line's box abuts the next
+LABEL_EM = 0.8  # labels' text size, of the panel's
+LABEL_BOX_ALPHA = 0.85
+# Frames are rendered from a copy of the model with the shadow map at this many texels per 640
+# frame px: 1024 looks the same as the shipped 4096 at 640x480 and halves the spatial frame time
+# on CPU Mesa (the depth pass of a 4096^2 map costs more than the frame).
+SHADOW_MAP_PX_PER_640 = 1024
+PLANE_QUADS = 64  # planes' grids in frames, each way (see ``render_model``)
+_EYE = np.eye(3).ravel()
 
 
 def curvature_rgba(
@@ -73,9 +96,10 @@ class SceneDrawer:
             gtype,
             np.asarray(size, float),
             np.asarray(pos, float),
-            np.eye(3).ravel(),
+            _EYE,
             np.asarray(rgba, np.float32),
         )
+        geom.castshadow = 0  # an overlay, not a thing in the scene (nor in the shadow pass)
         scn.ngeom += 1
         return geom
 
@@ -145,7 +169,6 @@ class SceneDrawer:
         if geom is not None:
             mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_ARROW, radius_m, a, b)
             geom.emission = 0.4  # stays bright whatever the lighting
-            geom.castshadow = 0  # an overlay, not a thing in the scene
 
     def draw_spatial_grasps(self, grasps: Sequence[SpatialGraspCandidate]) -> None:
         """Each spatial candidate as its open hand (palm, fingers, pads as boxes at the grasp
@@ -165,7 +188,6 @@ class SceneDrawer:
                 geom = self._add(mujoco.mjtGeom.mjGEOM_BOX, half, c.pose[:3] + R @ centre_tcp, shade)
                 if geom is not None:
                     geom.mat[:] = R
-                    geom.castshadow = 0
 
     # -- Spatial primitives (world frame, m): used by ``spatial_video``; the planar ones are above. --
 
@@ -185,14 +207,19 @@ class SceneDrawer:
         if geom is not None:
             mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_ARROW, radius_m, a, b)
             geom.emission = 0.4  # stays bright whatever the lighting
-            geom.castshadow = 0  # an overlay, not a thing in the scene
+
+    def draw_ellipsoid(self, centre: ArrayLike, half_m: ArrayLike, mat: ArrayLike, rgba: ArrayLike) -> None:
+        """An ellipsoid at ``centre`` (3,) world m with half axes ``half_m`` (3,) along the columns
+        of the rotation ``mat`` (3, 3)."""
+        geom = self._add(mujoco.mjtGeom.mjGEOM_ELLIPSOID, half_m, centre, rgba)
+        if geom is not None:
+            geom.mat[:] = np.asarray(mat, float)
 
     def draw_sphere(self, centre: ArrayLike, radius_m: float, rgba: ArrayLike) -> None:
         """A marker sphere at ``centre`` (3,) world m that casts no shadow."""
         geom = self._add(mujoco.mjtGeom.mjGEOM_SPHERE, [radius_m, 0, 0], centre, rgba)
         if geom is not None:
             geom.emission = 0.3
-            geom.castshadow = 0
 
     def draw_spatial_hand(
         self,
@@ -216,7 +243,6 @@ class SceneDrawer:
                 geom = self._add(mujoco.mjtGeom.mjGEOM_BOX, half, centre, rgba)
                 if geom is not None:
                     geom.mat[:] = R
-                    geom.castshadow = 0
                 continue
             world = centre + (corners * np.asarray(half)) @ R.T
             for i, j in edges:
@@ -240,8 +266,13 @@ class SceneRenderer(SceneDrawer):
     >>> with SceneRenderer(scene, width=640, height=480) as r:
     ...     rgb = r.render(data, features=features)   # (480, 640, 3) uint8
 
-    Custom overlays: ``update(data)``, then ``draw_*`` calls, then ``pixels()``. ``shadows=False``
-    skips the shadow pass (the model's 4096 px shadow map): about 3x faster on CPU Mesa.
+    Custom overlays: ``update(data)``, then ``draw_*`` calls (geoms in the scene; ``draw_text`` and
+    ``draw_label`` composited on the pixels), then ``pixels()``. It renders from
+    ``render_model(scene.model, width, height)`` (see there) and renders one frame of the model's
+    default state when made: Mesa's very first frame differs from later ones by a level or two,
+    so every frame it returns is rendered alike. ``shadows=False`` skips the shadow pass and
+    ``multisample=False`` the model's multisampling (4x, antialiased edges): each about 2x
+    faster on CPU Mesa.
     """
 
     def __init__(
@@ -252,26 +283,26 @@ class SceneRenderer(SceneDrawer):
         height: int = 480,
         camera: str | mujoco.MjvCamera | None = None,
         shadows: bool = True,
+        multisample: bool = True,
     ) -> None:
-        if camera is None:
-            camera = "overview" if isinstance(scene, SpatialScene) else "front"
-        offw, offh = scene.model.vis.global_.offwidth, scene.model.vis.global_.offheight
-        if not (16 <= width <= offw and 16 <= height <= offh):
-            raise InvalidArgumentError(
-                f"frame {width}x{height} must be between 16x16 and the model's offscreen buffer {offw}x{offh}"
-            )
-        if isinstance(camera, mujoco.MjvCamera):
-            pass  # a free camera (e.g. ``spatial_video.framing_camera``): nothing to look up
-        elif mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
-            cams = [scene.model.camera(i).name for i in range(scene.model.ncam)]
-            raise InvalidArgumentError(f"no camera {camera!r}; the scene has {cams}")
+        camera = check_view(scene, width, height, camera)
         self.scene, self.camera = scene, camera
         self.width, self.height = int(width), int(height)
-        self._renderer = mujoco.Renderer(scene.model, height=height, width=width, max_geom=20000)
+        model = render_model(scene.model, self.width, self.height, multisample=multisample)
+        self._renderer = mujoco.Renderer(model, height=height, width=width, max_geom=20000)
         self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = bool(shadows)
         super().__init__(self._renderer.scene)
-        self._text: str | None = None
-        self._text_raster: _TextRaster | None = None
+        self._lines: list[str] = []
+        self._labels: list[
+            tuple[str, NDArray[np.float64], ArrayLike, ArrayLike, ArrayLike | None, float | None]
+        ] = []
+        self._panel: TextPanel | None = None
+        self._label_atlas: GlyphAtlas | None = None
+        self.labels: list[PlacedLabel] = []  # where ``pixels()`` put the labels it drew
+        warm = mujoco.MjData(scene.model)
+        mujoco.mj_forward(scene.model, warm)
+        self.update(warm)
+        self._renderer.render()
 
     def __enter__(self) -> SceneRenderer:
         return self
@@ -287,10 +318,43 @@ class SceneRenderer(SceneDrawer):
     def close(self) -> None:
         self._renderer.close()
 
-    def draw_text(self, text: str) -> None:
-        """One line of ``text`` at the frame's top-left, white on a translucent black box; it is
-        composited onto the pixels by ``pixels()`` (see ``_TextRaster``), not part of the scene."""
-        self._text = str(text)
+    def draw_text(self, text: str | Sequence[str]) -> None:
+        """``text`` (one line, or a sequence of lines) at the frame's top-left, white on
+        translucent black boxes (``TextPanel``); composited onto the pixels by ``pixels()``."""
+        self._lines = [text] if isinstance(text, str) else [str(line) for line in text]
+
+    def draw_label(
+        self,
+        text: str,
+        point: ArrayLike,
+        *,
+        fg: ArrayLike = (0.0, 0.0, 0.0),
+        bg: ArrayLike = (1.0, 1.0, 1.0),
+        ring: ArrayLike | None = None,
+        beside_px: float | None = None,
+    ) -> None:
+        """A short label (``fg`` text on a ``bg`` box, RGB in [0, 1], framed in ``ring`` if
+        given) centred where the camera sees ``point`` (3,) world m, or with its left edge
+        ``beside_px`` to the right of it; moved up or down to clear earlier labels and the text
+        panel. Composited by ``pixels()``, which lists it in ``labels``."""
+        self._labels.append((str(text), np.asarray(point, float).reshape(3), fg, bg, ring, beside_px))
+
+    def project(self, points: ArrayLike) -> NDArray[np.float64]:
+        """(k, 2) pixel (column, row) of world ``points`` (k, 3) m as the camera of the last
+        ``update`` sees them (NaN for points behind it)."""
+        scn = self._renderer.scene
+        cam = mujoco.mjv_averageCamera(scn.camera[0], scn.camera[1])
+        forward, up = np.asarray(cam.forward, float), np.asarray(cam.up, float)
+        right = np.cross(forward, up)
+        v = np.asarray(points, float).reshape(-1, 3) - np.asarray(cam.pos, float)
+        depth = v @ forward
+        near, bottom, top = cam.frustum_near, cam.frustum_bottom, cam.frustum_top
+        half_w = cam.frustum_width or 0.5 * (top - bottom) * self.width / self.height
+        with np.errstate(divide="ignore", invalid="ignore"):
+            scale = np.where(depth > 1e-9, near / depth, np.nan)
+        x = (v @ right * scale - cam.frustum_center + half_w) / (2.0 * half_w) * self.width
+        y = (top - v @ up * scale) / (top - bottom) * self.height
+        return np.stack([x, y], axis=-1)
 
     def render(
         self,
@@ -312,57 +376,268 @@ class SceneRenderer(SceneDrawer):
     def update(self, data: mujoco.MjData) -> None:
         """Rebuild the scene from ``data`` seen from the camera (earlier overlays are dropped)."""
         self._renderer.update_scene(data, camera=self.camera)
-        self._text = None
+        self._lines, self._labels = [], []
 
     def pixels(self) -> NDArray[np.uint8]:
         """(height, width, 3) RGB frame of the scene as it stands, with what was drawn since ``update``."""
         rgb = self._renderer.render()
-        if self._text:
-            if self._text_raster is None:
-                self._text_raster = _TextRaster(self.width, self.height)
-            self._text_raster.composite(rgb, self._text)
+        avoid: list[tuple[int, int, int, int]] = []
+        if self._lines:
+            if self._panel is None:
+                self._panel = TextPanel(self.width, self.height)
+            avoid.append(self._panel.composite(rgb, self._lines))
+        self.labels = []
+        if self._labels:
+            if self._label_atlas is None:
+                self._label_atlas = GlyphAtlas(LABEL_EM * text_size_px(self.height))
+            where = self.project(np.array([label[1] for label in self._labels]))
+            for (text, _, fg, bg, ring, beside), xy in zip(self._labels, where, strict=True):
+                if not np.all(np.isfinite(xy)):
+                    continue  # behind the camera
+                box = place_label(
+                    self._label_atlas, text, xy, avoid, self.width, self.height, beside_px=beside
+                )
+                paint_label(rgb, self._label_atlas, text, box, fg=fg, bg=bg, ring=ring)
+                avoid.append(box)
+                self.labels.append(PlacedLabel(text, box))
         return rgb
 
 
-class _TextRaster:
-    """One line of text rasterised by matplotlib's Agg canvas (no GL, public API only): white
-    DejaVu Sans Mono, ``height / 28`` px (at least 10 px), on a ``TEXT_BOX_ALPHA`` black box 4 px
-    from the top-left corner; one canvas reused for every frame of a size (about 4 ms a line)."""
+def check_view(
+    scene: Scene | SpatialScene, width: int, height: int, camera: str | mujoco.MjvCamera | None
+) -> str | mujoco.MjvCamera:
+    """``camera`` (None: the world's default) if the scene has it and ``width`` x ``height`` fits
+    the model's offscreen buffer; what ``SceneRenderer`` checks, without making a GL context."""
+    if camera is None:
+        camera = "overview" if isinstance(scene, SpatialScene) else "front"
+    offw, offh = scene.model.vis.global_.offwidth, scene.model.vis.global_.offheight
+    if not (16 <= width <= offw and 16 <= height <= offh):
+        raise InvalidArgumentError(
+            f"frame {width}x{height} must be between 16x16 and the model's offscreen buffer {offw}x{offh}"
+        )
+    if isinstance(camera, mujoco.MjvCamera):
+        return camera  # a free camera (e.g. ``spatial_video.framing_camera``): nothing to look up
+    if mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
+        cams = [scene.model.camera(i).name for i in range(scene.model.ncam)]
+        raise InvalidArgumentError(f"no camera {camera!r}; the scene has {cams}")
+    return camera
 
-    def __init__(self, width: int, height: int) -> None:
+
+def render_model(
+    model: mujoco.MjModel, width: int, height: int, *, multisample: bool = True
+) -> mujoco.MjModel:
+    """A copy of ``model`` to render ``width`` x ``height`` frames from, cheaper on CPU Mesa and
+    alike at that size (the physics never sees it):
+
+    - the offscreen buffer is the frame's size (the model's is 1280x960 with 4x multisampling,
+      cleared and resolved every frame);
+    - the shadow map has ``SHADOW_MAP_PX_PER_640`` texels per 640 px of the frame's longer side
+      (at most the model's own);
+    - infinite planes (size 0 0, the floor) are finite, reaching 0.9 of the far clipping
+      distance each way from their centre, in at most ``PLANE_QUADS`` quads each way: MuJoCo
+      draws an infinite plane, and a finite one at the floor's 5 cm grid spacing, as 200x200
+      quads in every pass (lit per vertex, so a few dozen look the same): half the frame time
+      of both worlds on Mesa. The haze MuJoCo blends into an infinite plane's horizon is gone:
+      the far floor meets the sky in a sharp line;
+    - without multisampling if ``multisample`` is False (aliased edges, half the frame time).
+    """
+    m = copy.deepcopy(model)
+    m.vis.global_.offwidth, m.vis.global_.offheight = int(width), int(height)
+    shadow = SHADOW_MAP_PX_PER_640 * math.ceil(max(width, height) / 640)
+    m.vis.quality.shadowsize = min(int(model.vis.quality.shadowsize), shadow)
+    if not multisample:
+        m.vis.quality.offsamples = 0
+    half_m = 0.9 * m.vis.map.zfar * m.stat.extent
+    for g in np.flatnonzero(m.geom_type == mujoco.mjtGeom.mjGEOM_PLANE):
+        size = m.geom_size[g]
+        size[:2] = np.where(size[:2] <= 0.0, half_m, size[:2])
+        size[2] = max(size[2], 2.0 * size[:2].max() / PLANE_QUADS)  # the grid spacing
+    return m
+
+
+def text_size_px(height: int) -> float:
+    """The text panel's font size in px for frames ``height`` px tall (at least 10 px)."""
+    return max(10.0, height / 28.0)
+
+
+class GlyphAtlas:
+    """The printable ASCII glyphs of ``FONT_FAMILY`` at ``size_px``, rasterised once by matplotlib's
+    Agg canvas as alpha masks (``rows`` x ``cell`` px each, the glyph's origin ``pad`` px from the
+    left, its baseline at row ``baseline``), and ``advance`` px, the font's monospace advance."""
+
+    CHARS = "".join(map(chr, range(32, 127)))
+
+    def __init__(self, size_px: float) -> None:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
+        from matplotlib.transforms import IdentityTransform
 
-        size_px = max(10.0, height / 28.0)
-        self.rows = min(height, int(np.ceil(2.0 * size_px)) + 4)
-        fig = Figure(figsize=(width / 100.0, self.rows / 100.0), dpi=100)
+        self.size_px = float(size_px)
+        self.pad = pad = math.ceil(0.3 * size_px)  # room for antialiased edges and overhangs
+        self.cell = cell = math.ceil(0.65 * size_px) + 2 * pad
+        self.rows = rows = math.ceil(1.3 * size_px) + 2 * pad
+        self.baseline = pad + math.ceil(size_px)  # DejaVu's ascent is 0.93 em, its descent 0.24
+        n = len(self.CHARS)
+        # Half a pixel more each way: Agg's canvas is int(figsize * dpi) px, which float error
+        # can round down; the glyphs are placed in pixels (origin bottom-left), not fractions.
+        fig = Figure(figsize=((n * cell + 0.5) / 100.0, (rows + 0.5) / 100.0), dpi=100)
         fig.patch.set_alpha(0.0)
-        self._canvas = FigureCanvasAgg(fig)
-        box = {
-            "facecolor": "black",
-            "alpha": TEXT_BOX_ALPHA,
-            "edgecolor": "none",
-            "boxstyle": "square,pad=0.3",
+        canvas = FigureCanvasAgg(fig)
+        style: dict[str, Any] = {
+            "fontsize": size_px * 72.0 / 100.0,  # points at 100 dpi
+            "family": FONT_FAMILY,
+            "va": "baseline",
+            "ha": "left",
+            "transform": IdentityTransform(),
         }
-        self._label = fig.text(
-            (4.0 + 0.3 * size_px) / width,
-            1.0 - (4.0 + 0.95 * size_px) / self.rows,  # 4 px margin, 0.3 em pad, half a 1.3 em line
-            "",
-            color="white",
-            fontsize=size_px * 72.0 / 100.0,  # points at 100 dpi
-            family="DejaVu Sans Mono",
-            va="center",
-            bbox=box,
-        )
+        probe = fig.text(0.0, 0.0, "0" * 50, **style)
+        self.advance = float(probe.get_window_extent(canvas.get_renderer()).width) / 50.0
+        probe.remove()
+        for k, char in enumerate(self.CHARS):
+            fig.text(k * cell + pad, rows - self.baseline, char, color="white", **style)
+        canvas.draw()
+        alpha = np.asarray(canvas.buffer_rgba())[:rows, : n * cell, 3].astype(np.float32) / 255.0
+        self._glyphs = np.ascontiguousarray(
+            alpha.reshape(rows, n, cell).transpose(1, 0, 2)
+        )  # (n, rows, cell)
 
-    def composite(self, rgb: NDArray[np.uint8], text: str) -> None:
-        """Draw ``text`` onto ``rgb`` (height, width, 3) uint8, in place."""
-        self._label.set_text(text)
-        self._canvas.draw()
-        over = np.asarray(self._canvas.buffer_rgba())  # (rows, width, 4), straight alpha
-        alpha = over[..., 3:].astype(np.float32) / 255.0
-        top = rgb[: self.rows].astype(np.float32)
-        rgb[: self.rows] = np.rint(top + alpha * (over[..., :3] - top)).astype(np.uint8)
+    def width_px(self, n_chars: int) -> int:
+        """Pixels ``n_chars`` characters advance."""
+        return round(n_chars * self.advance)
+
+    def line(self, text: str) -> NDArray[np.float32]:
+        """(rows, cols) alpha of ``text`` on one line (origin ``pad`` px from the left; characters
+        outside printable ASCII as '?')."""
+        out = np.zeros((self.rows, self.width_px(len(text)) + self.cell + self.pad), np.float32)
+        for j, char in enumerate(text):
+            k = ord(char) - 32
+            k = k if 0 <= k < len(self.CHARS) else ord("?") - 32
+            if k:  # 0 is the space
+                x = round(j * self.advance)
+                cols = out[:, x : x + self.cell]
+                np.maximum(cols, self._glyphs[k], out=cols)
+        return out
+
+
+def _paint(
+    rgb: NDArray[np.uint8], top: int, left: int, alpha: NDArray[np.float32], colour: ArrayLike
+) -> None:
+    """Blend ``colour`` (3,) RGB in [0, 1] onto ``rgb`` with ``alpha`` (h, w) placed at (``top``,
+    ``left``) px, clipped to the frame; in place."""
+    h, w = alpha.shape
+    y0, x0 = max(top, 0), max(left, 0)
+    y1, x1 = min(top + h, rgb.shape[0]), min(left + w, rgb.shape[1])
+    if y1 <= y0 or x1 <= x0:
+        return
+    a = alpha[y0 - top : y1 - top, x0 - left : x1 - left, None]
+    region = rgb[y0:y1, x0:x1].astype(np.float32)
+    target = 255.0 * np.asarray(colour, np.float32)[:3]
+    rgb[y0:y1, x0:x1] = np.rint(region + a * (target - region)).astype(np.uint8)
+
+
+class TextPanel:
+    """Lines of white ``FONT_FAMILY`` text, ``text_size_px(height)`` px, at a frame's top left on
+    ``TEXT_BOX_ALPHA`` black boxes padded to one width, each ``LINE_PITCH_EM`` em tall."""
+
+    def __init__(self, width: int, height: int) -> None:
+        self.width, self.height = int(width), int(height)
+        self.atlas = GlyphAtlas(text_size_px(height))
+        self.pitch = round(LINE_PITCH_EM * self.atlas.size_px)
+        self.pad = round(0.3 * self.atlas.size_px)
+
+    def composite(self, rgb: NDArray[np.uint8], lines: Sequence[str]) -> tuple[int, int, int, int]:
+        """Draw ``lines`` onto ``rgb`` (height, width, 3) uint8, in place; returns the panel's box
+        (left, top, right, bottom) px."""
+        if not lines:
+            return (0, 0, 0, 0)
+        box_w = self.atlas.width_px(max(len(line) for line in lines)) + 2 * self.pad
+        box = np.full((self.pitch, box_w), TEXT_BOX_ALPHA, np.float32)
+        for k, line in enumerate(lines):
+            top = TEXT_MARGIN_PX + k * self.pitch
+            _paint(rgb, top, TEXT_MARGIN_PX, box, (0.0, 0.0, 0.0))
+            # the baseline a third of an em below the box's middle: the digits' centre on it
+            baseline = top + round(0.5 * self.pitch + 0.35 * self.atlas.size_px)
+            left = TEXT_MARGIN_PX + self.pad - self.atlas.pad
+            _paint(rgb, baseline - self.atlas.baseline, left, self.atlas.line(line), (1.0, 1.0, 1.0))
+        bottom = TEXT_MARGIN_PX + len(lines) * self.pitch
+        return (TEXT_MARGIN_PX, TEXT_MARGIN_PX, TEXT_MARGIN_PX + box_w, bottom)
+
+    @staticmethod
+    def reserved(height: int, lines: int = 3) -> float:
+        """The fraction of the frame height ``lines`` panel lines cover (with a margin below)."""
+        pitch = round(LINE_PITCH_EM * text_size_px(height))
+        return min(0.5, (lines * pitch + 2 * TEXT_MARGIN_PX) / height)
+
+
+@dataclass(frozen=True)
+class PlacedLabel:
+    """A label ``pixels()`` drew: its text and box (left, top, right, bottom) px."""
+
+    text: str
+    box: tuple[int, int, int, int]
+
+
+def place_label(
+    atlas: GlyphAtlas,
+    text: str,
+    xy: NDArray[np.float64],
+    avoid: Sequence[tuple[int, int, int, int]],
+    width: int,
+    height: int,
+    *,
+    beside_px: float | None = None,
+) -> tuple[int, int, int, int]:
+    """The box (left, top, right, bottom) px of label ``text`` nearest to centred on ``xy``
+    (column, row) px (or with its left edge ``beside_px`` right of it) that overlaps none of
+    ``avoid``: tried there, then up and down by whole boxes (up to four each way), else there."""
+    ring = max(2, round(atlas.size_px / 7.0))
+    w = atlas.width_px(len(text)) + 2 * round(0.25 * atlas.size_px) + 2 * ring
+    h = round(1.2 * atlas.size_px) + 2 * ring
+    x = xy[0] - w / 2 if beside_px is None else xy[0] + beside_px
+    left = min(max(round(x), 0), width - w)
+    top0 = round(xy[1] - h / 2)
+    for step in (0, -1, 1, -2, 2, -3, 3, -4, 4):
+        top = top0 + step * (h + 1)
+        box = (left, top, left + w, top + h)
+        inside = top >= 0 and top + h <= height
+        if inside and not any(_overlap(box, other) for other in avoid):
+            return box
+    return (left, top0, left + w, top0 + h)
+
+
+def paint_label(
+    rgb: NDArray[np.uint8],
+    atlas: GlyphAtlas,
+    text: str,
+    box: tuple[int, int, int, int],
+    *,
+    fg: ArrayLike,
+    bg: ArrayLike,
+    ring: ArrayLike | None,
+) -> None:
+    """``text`` in ``fg`` centred on a ``bg`` box (``LABEL_BOX_ALPHA``), framed in ``ring`` (opaque)
+    if given, at ``box`` (left, top, right, bottom) px of ``rgb``; in place."""
+    left, top, right, bottom = box
+    t = max(2, round(atlas.size_px / 7.0))
+    if ring is not None:
+        _paint(rgb, top, left, np.ones((bottom - top, right - left), np.float32), ring)
+        _paint(rgb, top + t, left + t, np.ones((bottom - top - 2 * t, right - left - 2 * t), np.float32), bg)
+    else:
+        _paint(rgb, top, left, np.full((bottom - top, right - left), LABEL_BOX_ALPHA, np.float32), bg)
+    mask = atlas.line(text)
+    x = round(0.5 * (left + right - atlas.width_px(len(text)))) - atlas.pad
+    baseline = round(0.5 * (top + bottom) + 0.36 * atlas.size_px)
+    _paint(rgb, baseline - atlas.baseline, x, mask, fg)
+
+
+def _overlap(a: tuple[int, int, int, int], b: tuple[int, int, int, int]) -> bool:
+    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
+
+
+def text_rgb(bg: ArrayLike) -> tuple[float, float, float]:
+    """Black or white, whichever reads better on ``bg`` (RGB in [0, 1], by its luma)."""
+    r, g, b = np.asarray(bg, float)[:3]
+    return (0.0, 0.0, 0.0) if 0.299 * r + 0.587 * g + 0.114 * b > 0.45 else (1.0, 1.0, 1.0)
 
 
 def gripper_outline(

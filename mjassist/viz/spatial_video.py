@@ -5,16 +5,23 @@ Step i's ``log.qpos[i]`` is copied into a private ``MjData``, forward-computed a
 primitives), so they are depth-tested against the props and the hand:
 
 - every candidate grasp as a marker sphere ``MARKER_BACK_M`` back along its approach from its
-  TCP (which lies inside the object), in its ``grasp_rgba`` colour, and its reach trajectory as
-  a thin half-transparent polyline ending at the grasp;
+  TCP (which lies inside the object), in its ``grasp_rgba`` colour, with its number (its index
+  in the bank, as ``selected`` and ``intended`` count) on a label beside it (as the planar video
+  labels them: cyan when selected, magenta when intended), and its reach trajectory as a thin
+  half-transparent polyline ending at the grasp;
 - the intended candidate (``log.intended``; at ``log.intended_pose`` if it is not in the bank) as
   a magenta wireframe of the open hand;
 - the selected candidate as a translucent cyan open hand and its trajectory as a thick cyan line;
 - the hand's path so far (dark grey) and the user's velocity as a red arrow at the TCP
   (``ARROW_S`` s of motion long);
-- a text panel (top left): mode, time, the held keys (``spatial_keys``' codes, with their
-  directions in words), the selected candidate, its belief, the assistance weight, and the
-  events of the last ``EVENT_SHOW_S`` s (an outcome, success or timeout, stays to the end).
+- without shadows (the default), the hand's shadow straight down: a translucent dark ellipse
+  of its footprint on the first object or table surface under the TCP (``drop_shadow``);
+- once the hand closed (the first ``close`` event), the other candidates' markers faint and
+  their trajectories and labels gone, so that the grasp shows;
+- a text panel (top left): the mode that acted at the step (``log.modes``), time, the held keys
+  (``spatial_keys``' codes, with their directions in words), the selected candidate, its
+  belief, the assistance weight, and the events of the last ``EVENT_SHOW_S`` s with their details
+  (``video.event_label``; an outcome, success, timeout or abandoned, stays to the end).
 
 The camera: by default a free camera (``trial_camera``) at the model's default elevation and
 field of view (``visual/global``: -30 and 45 degrees in the shipped scene), looking from the front
@@ -23,17 +30,22 @@ the front left, whichever first hides the fewest of the target's box corners beh
 other props at the close, and placed (``framing_camera``) so that the clutter (every object's
 bounding box at the first and last step), every pose of the hand (its boxes at the logged
 aperture) and the selected and intended candidates' trajectories fill the frame below the text
-panel with ``FRAME_MARGIN`` to spare. The scene's ``overview`` camera frames the table but crops
+panel with ``video.FRAME_MARGIN`` to spare. The scene's ``overview`` camera frames the table but crops
 the hand's start 0.3 m above it; any camera of the model can be named instead.
+
+Shadows are off by default: the shadow pass costs as much as the rest of the frame on CPU Mesa,
+and the hand's drop shadow shows its height over what is under it as clearly (``shadows=True``
+renders the light's real shadows instead, at about 20 instead of 35 frames/s on 2 cores).
+Frames render here or in worker processes as the planar ones do (``video.write_frames``).
 
 >>> path = render_spatial_trial(log, "out/trial.mp4")   # H.264, one frame per control step
 """
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
-import numbers
 from pathlib import Path
 
 import mujoco
@@ -47,16 +59,30 @@ from mjassist.experiment.spatial_keys import DOWN_CODE, HORIZONTAL, UP_CODE
 from mjassist.experiment.trial_log import TrialLog
 from mjassist.geometry import se3
 from mjassist.scene.spatial_scene import SpatialScene
-from mjassist.viz.render import TEXT_BOX_ALPHA, SceneRenderer, grasp_rgba, spatial_hand_boxes
+from mjassist.viz.render import (
+    SceneRenderer,
+    TextPanel,
+    check_view,
+    grasp_rgba,
+    spatial_hand_boxes,
+)
 from mjassist.viz.video import (
     ARROW_S,
     EVENT_SHOW_S,
+    FADED_ALPHA,
     SELECTED_RGBA,
     TARGET_RGBA,
     USER_RGBA,
+    Progress,
     _check_even,
     _check_int,
     _check_path,
+    _check_step,
+    draw_number,
+    event_label,
+    first_close_s,
+    framing_camera,
+    line_px,
     write_frames,
 )
 
@@ -73,10 +99,12 @@ TRAJECTORY_PX, SELECTED_TRAJECTORY_PX, INTENDED_PX, TRAIL_PX = 1.0, 3.0, 1.5, 1.
 # The free camera's azimuths to choose from, preferred first: from the front (the user's side,
 # facing +y, so that key 6 moves the hand right on screen), the front right, the front left.
 AZIMUTHS_DEG = (90.0, 120.0, 60.0)
-FRAME_MARGIN = 0.08  # the framed content keeps this fraction of the half-frame clear of each edge
 PANEL_LINES = 3  # the text panel's lines (reserved above the framed content)
-LINE_PITCH_EM = 1.78  # the panel's line spacing: each line's box abuts the next
-OUTCOMES = ("success", "timeout")  # events that stay in the panel once they happened
+OUTCOMES = ("success", "timeout", "abandoned")  # events that stay in the panel once they happened
+DROP_SHADOW_RGBA = (0.0, 0.0, 0.0, 0.35)
+# What the drop shadow falls on: the objects (geom group 0) and the table (1), not the hand (2, 3).
+SHADOW_GROUPS = np.array([1, 1, 0, 0, 0, 0], np.uint8)
+LABEL_BESIDE_PX = 6.0  # a candidate's label starts this far right of its marker's centre (at 480 px)
 DIRECTION_WORDS = {
     8: "away",
     2: "toward",
@@ -156,112 +184,14 @@ def trial_extent_points(log: TrialLog) -> FloatArray:
     return np.concatenate(points)
 
 
-def framing_camera(
-    points: FloatArray,
-    *,
-    azimuth_deg: float,
-    elevation_deg: float,
-    fovy_deg: float,
-    aspect: float,
-    top_reserved: float = 0.0,
-    margin: float = FRAME_MARGIN,
-) -> mujoco.MjvCamera:
-    """A free camera looking along (``azimuth_deg``, ``elevation_deg``) (MuJoCo's free-camera
-    angles) placed as close as it can be with every point of ``points`` (k, 3) in its frustum:
-    ``margin`` of each half-frame kept clear, and the top ``top_reserved`` fraction of the frame
-    height too (for the text panel). Exact: each frustum plane's constraint is linear in the
-    camera's position."""
-    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    az, el = math.radians(azimuth_deg), math.radians(elevation_deg)
-    f = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
-    up = np.array([-math.sin(el) * math.cos(az), -math.sin(el) * math.sin(az), math.cos(el)])
-    right = np.cross(f, up)
-    ty = math.tan(math.radians(fovy_deg) / 2.0) * (1.0 - margin)
-    tx = math.tan(math.radians(fovy_deg) / 2.0) * aspect * (1.0 - margin)
-    t_top = ty - 2.0 * top_reserved * math.tan(math.radians(fovy_deg) / 2.0)
-
-    def span(e: FloatArray, t_pos: float, t_neg: float) -> tuple[float, float, float]:
-        # Each point needs -t_neg depth <= e.v <= t_pos depth (v = p - c, depth = f.v). With
-        # g = f.c and a = e.c: t_pos g - a <= m_pos and t_neg g + a <= m_neg (minima over the
-        # points), so g <= (m_pos + m_neg) / (t_pos + t_neg): the furthest forward that fits.
-        m_pos = float(np.min(t_pos * (pts @ f) - pts @ e))
-        m_neg = float(np.min(t_neg * (pts @ f) + pts @ e))
-        return (m_pos + m_neg) / (t_pos + t_neg), m_pos, m_neg
-
-    gx, mx_pos, mx_neg = span(right, tx, tx)
-    gy, my_pos, my_neg = span(up, t_top, ty)
-    g = min(gx, gy)  # the tighter axis decides; on the other, centre the camera in its slack
-    a = 0.5 * ((tx * g - mx_pos) + (mx_neg - tx * g))
-    b = 0.5 * ((t_top * g - my_pos) + (my_neg - ty * g))
-    position = a * right + b * up + g * f
-    cam = mujoco.MjvCamera()
-    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-    cam.azimuth, cam.elevation = float(azimuth_deg), float(elevation_deg)
-    cam.distance = max(float(np.mean((pts - position) @ f)), 1e-3)
-    cam.lookat[:] = position + cam.distance * f
-    return cam
-
-
-class TextPanel:
-    """Up to ``PANEL_LINES`` lines of text at a frame's top left, in ``SceneRenderer.draw_text``'s
-    style (white DejaVu Sans Mono, ``height / 28`` px, on ``TEXT_BOX_ALPHA`` black boxes padded
-    to one width), rasterised by matplotlib's Agg canvas in one draw a frame and composited."""
-
-    def __init__(self, width: int, height: int) -> None:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-
-        size_px = max(10.0, height / 28.0)
-        self.pitch = round(LINE_PITCH_EM * size_px)
-        self.rows = min(height, PANEL_LINES * self.pitch + 8)
-        fig = Figure(figsize=(width / 100.0, self.rows / 100.0), dpi=100)
-        fig.patch.set_alpha(0.0)
-        self._canvas = FigureCanvasAgg(fig)
-        box = {
-            "facecolor": "black",
-            "alpha": TEXT_BOX_ALPHA,
-            "edgecolor": "none",
-            "boxstyle": "square,pad=0.3",
-        }
-        self._labels = [
-            fig.text(
-                (4.0 + 0.3 * size_px) / width,
-                1.0 - (4.0 + 0.95 * size_px + k * self.pitch) / self.rows,  # as render._TextRaster's line
-                "",
-                color="white",
-                fontsize=size_px * 72.0 / 100.0,  # points at 100 dpi
-                family="DejaVu Sans Mono",
-                va="center",
-                bbox=box,
-            )
-            for k in range(PANEL_LINES)
-        ]
-
-    def composite(self, rgb: NDArray[np.uint8], lines: list[str]) -> None:
-        """Draw ``lines`` (at most ``PANEL_LINES``) onto ``rgb`` (height, width, 3) uint8, in place."""
-        wide = max((len(line) for line in lines), default=0)
-        for k, label in enumerate(self._labels):
-            label.set_text(lines[k].ljust(wide) if k < len(lines) else "")
-            label.set_visible(k < len(lines))
-        self._canvas.draw()
-        over = np.asarray(self._canvas.buffer_rgba())  # (rows, width, 4), straight alpha
-        alpha = over[..., 3:].astype(np.float32) / 255.0
-        top = rgb[: self.rows].astype(np.float32)
-        rgb[: self.rows] = np.rint(top + alpha * (over[..., :3] - top)).astype(np.uint8)
-
-    @staticmethod
-    def reserved(height: int) -> float:
-        """The fraction of the frame height the panel's ``PANEL_LINES`` lines cover."""
-        return min(0.5, (PANEL_LINES * round(LINE_PITCH_EM * max(10.0, height / 28.0)) + 4.0) / height)
-
-
 class SpatialTrialRenderer:
     """Context-managed renderer of a spatial trial's steps: ``frame(i)`` is step i,
     (height, width, 3) uint8 (see the module's docstring for what is drawn, and from where).
 
     ``camera``: None for ``framing_camera`` on this trial, a camera of the model by name, or a
-    ``mujoco.MjvCamera``. ``overlays=False`` renders the bare replayed scene; ``shadows=False``
-    skips the shadow pass (faster on CPU Mesa, see ``SceneRenderer``)."""
+    ``mujoco.MjvCamera``. ``overlays=False`` renders the bare replayed scene; ``shadows=True``
+    renders the lights' shadows in place of the drop shadow and ``antialias=True`` the model's 4x
+    multisampling (each about 2x slower on CPU Mesa; see ``video``)."""
 
     def __init__(
         self,
@@ -271,21 +201,16 @@ class SpatialTrialRenderer:
         height: int = 480,
         camera: str | mujoco.MjvCamera | None = None,
         overlays: bool = True,
-        shadows: bool = True,
+        shadows: bool = False,
+        antialias: bool = False,
     ) -> None:
         self.log = check_spatial_log(log)
-        if camera is not None and not isinstance(camera, str | mujoco.MjvCamera):
-            raise InvalidTypeError(
-                f"camera must be None (framed on the trial), a camera name (str) or a mujoco.MjvCamera; "
-                f"got {type(camera).__name__}"
-            )
-        width, height = _check_int("width", width), _check_int("height", height)
-        self.overlays = bool(overlays)
-        if camera is None:
-            camera = trial_camera(log, width=width, height=height)
+        camera = check_spatial_camera(log, camera, width, height)
+        self.overlays, self.shadows = bool(overlays), bool(shadows)
         self.scene, self.bank = scene, bank = spatial_parts(log)
-        self._renderer = SceneRenderer(scene, width=width, height=height, camera=camera, shadows=shadows)
-        self._panel = TextPanel(width, height)
+        self._renderer = SceneRenderer(
+            scene, width=width, height=height, camera=camera, shadows=shadows, multisample=antialias
+        )
         self._data = mujoco.MjData(scene.model)  # private: replayed, never the trial's own
         self._paths = [bank.poses[k, : bank.lengths[k], :3] for k in range(len(bank))]
         self._markers = [g.pregrasp_pose(MARKER_BACK_M)[:3] for g in bank.grasps]
@@ -296,7 +221,9 @@ class SpatialTrialRenderer:
         else:  # not in the bank: the operator's pose, the hand at its widest
             self._intended = (np.asarray(log.intended_pose, float), scene.hand.max_aperture_m)
         self._px = max(1.0, height / 480.0)
+        self._w = functools.partial(line_px, scale=self._px, antialias=antialias)
         self._event_times = np.array([e.time_s for e in log.events], float)
+        self._close_s = first_close_s(log)
 
     def __enter__(self) -> SpatialTrialRenderer:
         return self
@@ -307,11 +234,14 @@ class SpatialTrialRenderer:
     def close(self) -> None:
         self._renderer.close()
 
+    @property
+    def renderer(self) -> SceneRenderer:
+        """The ``SceneRenderer`` (its ``labels`` and ``project`` describe the last frame)."""
+        return self._renderer
+
     def frame(self, i: int) -> NDArray[np.uint8]:
         """(height, width, 3) RGB frame of step ``i`` (0 <= i < len(log))."""
-        if isinstance(i, bool) or not isinstance(i, numbers.Integral) or not 0 <= int(i) < len(self.log):
-            raise InvalidArgumentError(f"step must be an integer in [0, {len(self.log)}); got {i!r}")
-        i = int(i)
+        i = _check_step(self.log, i)
         model, data = self.scene.model, self._data
         data.qpos[:] = self.log.qpos[i]
         data.qvel[:] = 0.0
@@ -319,36 +249,47 @@ class SpatialTrialRenderer:
         self._renderer.update(data)
         if self.overlays:
             self._draw(i)
-        rgb = self._renderer.pixels()
-        if self.overlays:
-            self._panel.composite(rgb, self.text(i))
-        return rgb
+        return self._renderer.pixels()
 
     def _draw(self, i: int) -> None:
-        r, log, px = self._renderer, self.log, self._px
+        r, log, px, w = self._renderer, self.log, self._px, self._w
         bank, hand = self.bank, self.scene.hand
         selected = int(log.selected[i])
+        closed = log.time_s[i] >= self._close_s
         for k, (path, rgba) in enumerate(zip(self._paths, self._rgba, strict=True)):
-            r.draw_sphere(self._markers[k], MARKER_RADIUS_M, rgba)
-            if k != selected:
-                r.draw_polyline3d(_corners(path), (*rgba[:3], 0.5), TRAJECTORY_PX * px)
-        r.draw_spatial_hand(*self._intended, hand, INTENDED_RGBA, wireframe=True, width=INTENDED_PX * px)
+            if k == selected or not closed:
+                r.draw_sphere(self._markers[k], MARKER_RADIUS_M, rgba)
+            else:
+                r.draw_sphere(self._markers[k], MARKER_RADIUS_M, (*rgba[:3], FADED_ALPHA))
+            if k != selected and not closed:
+                r.draw_polyline3d(_corners(path), (*rgba[:3], 0.5), w(TRAJECTORY_PX))
+        r.draw_spatial_hand(*self._intended, hand, INTENDED_RGBA, wireframe=True, width=w(INTENDED_PX))
         if 0 <= selected < len(bank):
-            r.draw_polyline3d(_corners(self._paths[selected]), SELECTED_RGBA, SELECTED_TRAJECTORY_PX * px)
+            r.draw_polyline3d(_corners(self._paths[selected]), SELECTED_RGBA, w(SELECTED_TRAJECTORY_PX))
             grasp = bank.grasps[selected]
             r.draw_spatial_hand(grasp.pose, grasp.open_aperture_m, hand, SELECTED_HAND_RGBA)
         if i > 0:
-            r.draw_polyline3d(_corners(log.tcp_pose[: i + 1, :3]), TRAIL_RGBA, TRAIL_PX * px)
+            r.draw_polyline3d(_corners(log.tcp_pose[: i + 1, :3]), TRAIL_RGBA, w(TRAIL_PX))
+        shadow = (
+            None if self.shadows else drop_shadow(self.scene, self._data, log.tcp_pose[i], log.aperture_m[i])
+        )
+        if shadow is not None:
+            r.draw_ellipsoid(*shadow, DROP_SHADOW_RGBA)
         u = log.user_velocity[i]
         if np.linalg.norm(u) > 1e-9:
             tcp = log.tcp_pose[i, :3]
             r.draw_arrow3d(tcp, tcp + ARROW_S * u, USER_RGBA, ARROW_RADIUS_M)
+        r.draw_text(self.text(i))
+        for k, marker in enumerate(self._markers):
+            if not closed or k in (selected, log.intended):
+                mine = {"selected": k == selected, "intended": k == log.intended}
+                draw_number(r, k, marker, self._rgba[k], beside_px=LABEL_BESIDE_PX * px, **mine)
 
     def text(self, i: int) -> list[str]:
         """The panel's lines at step ``i``: mode, time, keys; selected, belief, weight; events."""
         log, m = self.log, len(self.bank)
         k, t = int(log.selected[i]), float(log.time_s[i])
-        lines = [f"{log.mode}  t {t:5.2f} s  keys {key_label(log.key[i])}"]
+        lines = [f"{log.modes[i]}  t {t:5.2f} s  keys {key_label(log.key[i])}"]
         intended = log.intended if log.intended >= 0 else "-"
         if 0 <= k < m:
             lines.append(
@@ -357,14 +298,53 @@ class SpatialTrialRenderer:
         else:
             lines.append(f"selected -/{m}  w {log.weight[i]:.2f}  intended {intended}")
         recent = (self._event_times <= t) & (self._event_times > t - EVENT_SHOW_S)
-        kinds = [
-            e.kind
+        labels = [
+            event_label(e)
             for e, new in zip(log.events, recent, strict=True)
             if new or (e.kind in OUTCOMES and e.time_s <= t)
         ]
-        if kinds:
-            lines.append("events: " + " ".join(dict.fromkeys(kinds)))
+        if labels:
+            lines.append("events: " + "  ".join(dict.fromkeys(labels)))
         return lines
+
+
+def drop_shadow(
+    scene: SpatialScene, data: mujoco.MjData, pose: FloatArray, aperture_m: float
+) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+    """The hand's shadow straight down from TCP ``pose`` (7,) at ``aperture_m``, on the first
+    object or table surface below it (``mj_ray`` on ``data``): (centre (3,) m, half axes (3,) m,
+    rotation (3, 3)) of a flat ellipse spanning the palm and the open pads, turned with the
+    hand's closing axis; None if nothing is below."""
+    geom = np.zeros(1, np.int32)
+    down = np.array([0.0, 0.0, -1.0])
+    dist = mujoco.mj_ray(scene.model, data, pose[:3], down, SHADOW_GROUPS, 1, -1, geom)
+    if dist < 0.0:
+        return None
+    R = se3.matrix_from_quat(pose[3:])
+    yaw = math.atan2(R[1, 0], R[0, 0])
+    hand = scene.hand
+    half_x = max(hand.palm_half_extents_m[0], 0.5 * aperture_m + 2.0 * hand.pad_half_size_m[0])
+    half_y = max(hand.palm_half_extents_m[1], hand.pad_half_size_m[1])
+    c, s = math.cos(yaw), math.sin(yaw)
+    mat = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    centre = pose[:3] + (dist - 0.001) * down  # 1 mm above the surface it falls on
+    return centre, np.array([half_x, half_y, 0.0005]), mat
+
+
+def check_spatial_camera(
+    log: TrialLog, camera: object, width: object, height: object
+) -> str | mujoco.MjvCamera:
+    """The spatial trial's camera: ``trial_camera`` for None, else ``camera`` checked."""
+    if camera is not None and not isinstance(camera, str | mujoco.MjvCamera):
+        raise InvalidTypeError(
+            f"camera must be None (framed on the trial), a camera name (str) or a mujoco.MjvCamera; "
+            f"got {type(camera).__name__}"
+        )
+    w, h = _check_int("width", width), _check_int("height", height)
+    if camera is None:
+        check_view(log.scene, w, h, "overview")  # the size, before the framing is worked out
+        camera = trial_camera(log, width=w, height=h)
+    return check_view(log.scene, w, h, camera)
 
 
 def trial_camera(log: TrialLog, *, width: int, height: int, panel: bool = True) -> mujoco.MjvCamera:
@@ -433,24 +413,42 @@ def render_spatial_trial(
     fps: float | None = None,
     camera: str | mujoco.MjvCamera | None = None,
     every: int = 1,
-    shadows: bool = True,
+    shadows: bool = False,
+    antialias: bool = False,
+    workers: int | None = None,
+    progress: Progress | None = None,
 ) -> Path:
     """Write an H.264 MP4 of the spatial trial ``log`` (every ``every``-th step, with overlays)
-    to ``path`` (.mp4, folders created) through ``video.Mp4Writer``; ``fps`` defaults to real
+    to ``path`` (.mp4, folders created) through ``video.write_frames``; ``fps`` defaults to real
     time, 1 / (every * dt_s): one frame per control step at ``every=1``. Width and height must be
-    even (yuv420p). ``camera``: see ``SpatialTrialRenderer``. Returns the path."""
+    even (yuv420p). ``camera``, ``shadows``, ``antialias``: see ``SpatialTrialRenderer``.
+    ``workers``: processes rendering frames (1: here; None: ``frame_workers.auto_workers``).
+    ``progress(done, total)`` is called with 0 frames done, then after each frame written.
+    Returns the path."""
     log = check_spatial_log(log)
     path, every = _check_path(path), _check_int("every", every, lo=1)
     width, height = _check_even(width, height)
     check_output_folder(path)
+    camera = check_spatial_camera(log, camera, width, height)
+    factory = functools.partial(
+        SpatialTrialRenderer,
+        log,
+        width=width,
+        height=height,
+        camera=camera,
+        shadows=shadows,
+        antialias=antialias,
+    )
     return write_frames(
         log,
         path,
-        lambda: SpatialTrialRenderer(log, width=width, height=height, camera=camera, shadows=shadows),
+        factory,
         width=width,
         height=height,
         fps=fps,
         every=every,
+        workers=workers,
+        progress=progress,
     )
 
 

@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -15,15 +16,24 @@ def is_spatial(log: TrialLog) -> bool:
     return bool(log.tcp_pose.ndim == 2 and log.tcp_pose.shape[1] == 7)
 
 
-def write_trial_video(log: TrialLog, path: str | Path, **options: Any) -> Path:
-    """The trial's MP4 (``render_trial`` or ``render_spatial_trial``, with their options)."""
+def write_trial_video(
+    log: TrialLog,
+    path: str | Path,
+    *,
+    progress: Callable[[int, int], None] | None = None,
+    workers: int | None = None,
+    **options: Any,
+) -> Path:
+    """The trial's MP4 (``render_trial`` or ``render_spatial_trial``, with their other options):
+    ``progress(done, total)`` is called with 0 frames done, then after each frame written;
+    ``workers`` processes render the frames (None: one per core for long enough videos)."""
     if isinstance(log, TrialLog) and is_spatial(log):
         from mjassist.viz.spatial_video import render_spatial_trial
 
-        return render_spatial_trial(log, path, **options)
+        return render_spatial_trial(log, path, progress=progress, workers=workers, **options)
     from mjassist.viz.video import render_trial
 
-    return render_trial(log, path, **options)
+    return render_trial(log, path, progress=progress, workers=workers, **options)
 
 
 def write_trial_recording(log: TrialLog, path: str | Path, **options: Any) -> Path:
