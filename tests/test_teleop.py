@@ -8,6 +8,7 @@ import json
 import os
 import select
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -355,3 +356,70 @@ def test_targets_scenes_and_closing_the_viewer(x_display, tmp_path, session_fact
     assert rows[-1]["events"] == ["quit"]  # closing the viewer quits cleanly
     assert all(path.stat().st_size > 0 for path in (rrd, tmp_path / "s-2.rrd", tmp_path / "s-3.rrd"))
     assert "3 trials; wrote" in out
+
+
+def test_control_keeps_real_time_while_the_display_is_slow(x_display, tmp_path) -> None:
+    """Each drawn frame made 0.3 s slower (``display_delay_s``): the display manages about 3 frames
+    a second, the control loop still takes its step every 40 ms of wall clock."""
+    state = tmp_path / "state.jsonl"
+    options = {"seed": 2, "n_objects": 6, "mode": "manual", "state_log": str(state)}
+    options |= {"max_seconds": 12.0, "display_delay_s": 0.3}
+    code = f"from mjassist.teleop.session import run_teleop; run_teleop(**{options!r})"
+    env = {**os.environ, "DISPLAY": x_display}
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
+    log = StateLog(state)
+    log.wait(lambda rows: len(rows) > 0, timeout_s=60)
+    window = subprocess.run(
+        ["xdotool", "search", "--sync", "--onlyvisible", "--name", "MuJoCo"],
+        env=env,
+        capture_output=True,
+        timeout=30,
+    ).stdout.split()[0]
+    subprocess.run(["xdotool", "key", "--window", window, "KP_6"], env=env, check=True, timeout=30)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err.decode()
+    rows = log.rows()
+    timing = rows[-1]["timing"]
+    assert timing["display_fps"] < 1 / 0.3 and timing["display_frames"] >= 5  # the display was slow
+    assert timing["real_time_factor"] >= 0.95, timing
+    reach = [r for r in rows if r.get("period_ms") is not None]
+    wall = [r["wall_s"] for r in reach]
+    assert (reach[-1]["t"] - reach[0]["t"]) / (wall[-1] - wall[0]) >= 0.95  # the log says the same
+    moved = [r for r in rows if r["key"] == 6][:50]  # 2 s held (then the slide's range ends it)
+    assert moved[-1]["tcp"][0] - moved[0]["tcp"][0] > 0.9 * 0.1 * (moved[-1]["t"] - moved[0]["t"])
+
+
+def test_an_interrupt_while_the_videos_render_leaves_every_written_file_whole(x_display, tmp_path) -> None:
+    """Quit, then Ctrl-C (SIGINT) while the video renders: the state log and the recording were
+    written first and are whole; the video is not there at all (no truncated MP4); exit 130."""
+    files = {"rrd": tmp_path / "s.rrd", "mp4": tmp_path / "s.mp4"}
+    args = ["--mode", "bayes", "--seed", "2", "--objects", "6", "--rerun", str(files["rrd"])]
+    args += ["--video", str(files["mp4"]), "--width", "640", "--height", "480"]
+    session = Session(x_display, args, tmp_path / "state.jsonl")
+    try:
+        session.key("KP_6", 50, key=6)  # 2 s: 50 frames to render
+        session.key("F10", 0)
+        deadline = time.monotonic() + 60
+        while not files["rrd"].exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert files["rrd"].exists(), "the recording was not written before the video"
+        time.sleep(0.5)
+        assert not files["mp4"].exists()  # still rendering
+        session.proc.send_signal(signal.SIGINT)
+        _, err = session.finish()
+    finally:
+        if session.proc.poll() is None:
+            session.proc.kill()
+    assert session.proc.returncode == 130, err
+    assert "interrupted" in err and str(files["rrd"]) in err and "Traceback" not in err
+    assert not files["mp4"].exists() and not list(tmp_path.glob("*.partial.mp4"))
+    rows = StateLog(tmp_path / "state.jsonl").rows()
+    assert rows[-1]["events"] == ["quit"]  # the state log is whole, to its last line
+    cli = shutil.which("rerun", path=str(Path(sys.executable).parent)) or shutil.which("rerun")
+    if cli is not None:
+        verify = subprocess.run(
+            [cli, "rrd", "verify", str(files["rrd"])], capture_output=True, text=True, timeout=60
+        )
+        assert verify.returncode == 0, verify.stderr

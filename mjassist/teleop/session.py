@@ -28,22 +28,26 @@ import contextlib
 import dataclasses
 import json
 import logging
+import math
 import os
 import queue
+import sys
 import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import IO, Any
 
 import mujoco
 import numpy as np
+from numpy.typing import ArrayLike
 
 from mjassist.assistance.assist import Mode
-from mjassist.errors import InvalidArgumentError, MjassistError
+from mjassist.errors import InvalidArgumentError, InvalidTypeError, MjassistError
 from mjassist.experiment.setup import TrialSetup
 from mjassist.experiment.trial_log import TrialLog
 from mjassist.geometry.space import SE2
+from mjassist.scene.clutter import WORKSPACE_HALF_WIDTH_M
 from mjassist.scene.outline import body_pose
 from mjassist.teleop.trial import (
     KEYMAP,
@@ -51,6 +55,7 @@ from mjassist.teleop.trial import (
     Binding,
     HeldKeys,
     TeleopTrial,
+    check_timeout,
     keymap_text,
     overlay_columns,
 )
@@ -72,99 +77,230 @@ from mjassist.viz.video import (
 
 log = logging.getLogger(__name__)
 
+Progress = Callable[[int, int], None]  # (frames done, frames in all)
+
 SYNC_HZ = 60.0  # viewer syncs per second (the physics catches up with the wall clock between)
 TEXT_HZ = 5.0  # overlay text updates per second (each waits for the render thread to take the last)
 MAX_LAG_S = 0.25  # further behind the wall clock than this, the session drops time instead
 DEFAULT_ASSIST = Mode.BAYES  # what the assistance key turns on in a session started in manual mode
+HELP_GRID = mujoco.mjtGridPos.mjGRID_TOPRIGHT
+# The camera keeps the top third of the window clear of the workspace: the status (top left) and
+# the key map (top right) sit there, off the hand's start and the clutter.
+HELP_TOP = 0.34
+CAMERA_ASPECT = 1.25  # the viewer's window (framed for it; wider windows show more at the sides)
+CAMERA_MARGIN = 0.08
+HAND_HEIGHT_M = 0.1  # the planar gripper's body above its TCP
+HAND_HALF_WIDTH_M = 0.06  # and its open fingers either side
+FADED_ALPHA = 0.25  # the candidates' overlays once the hand closed: the grasp itself shows
+LABEL_RGBA = (1.0, 1.0, 1.0, 1.0)  # candidates' numbers; the intended one's in the target's magenta
+LABEL_RISE_M = 0.012  # a number sits this far above its candidate's TCP
+LABEL_MERGE_M = 0.015  # candidates nearer than this share one label
 
 
 class NoDisplayError(MjassistError):
     """The viewer needs a display (X11 or Wayland); none is set."""
 
 
+def draw_label(scn: mujoco.MjvScene, pos_m: ArrayLike, text: str, rgba: ArrayLike) -> None:
+    """A text label at ``pos_m`` (3,) world m in the viewer's user scene (the viewer draws
+    labels in its own font, legible at window size)."""
+    if scn.ngeom >= scn.maxgeom:
+        return
+    geom = scn.geoms[scn.ngeom]
+    mujoco.mjv_initGeom(
+        geom,
+        mujoco.mjtGeom.mjGEOM_LABEL,
+        np.zeros(3),
+        np.asarray(pos_m, float),
+        np.eye(3).ravel(),
+        np.asarray(rgba, np.float32),
+    )
+    geom.label = text
+    scn.ngeom += 1
+
+
+def candidate_labels(
+    positions_m: ArrayLike, intended: int, near_m: float = LABEL_MERGE_M
+) -> list[tuple[np.ndarray, str]]:
+    """The candidates' labels: (position (3,), text) per group of candidates whose ``positions_m``
+    (m, 3) lie within ``near_m`` of the group's first (one label "0*/4" instead of two drawn over
+    each other); a candidate's text is its index in the bank (as the logs' ``selected`` and
+    ``intended``), the intended one starred."""
+    p = np.asarray(positions_m, float).reshape(-1, 3)
+    labels, taken = [], np.zeros(len(p), bool)
+    for k in range(len(p)):
+        if taken[k]:
+            continue
+        group = np.flatnonzero(~taken & (np.linalg.norm(p - p[k], axis=1) <= near_m))
+        taken[group] = True
+        labels.append((p[k], "/".join(f"{j}*" if j == intended else str(j) for j in group)))
+    return labels
+
+
 class _Overlay:
     """The trial's overlays in the viewer's user scene, as ``TrialRenderer`` draws them in videos:
-    every candidate and trajectory once (static), then each frame the target's outline, the
-    selected candidate highlighted and the user's input arrow."""
+    every candidate with its number and trajectory once (static; faint once the hand closed),
+    then each frame the target's outline, the selected candidate highlighted and the user's
+    input arrow."""
 
     def __init__(self, scn: mujoco.MjvScene, setup: TrialSetup) -> None:
-        self.draw, bank = SceneDrawer(scn), setup.plan.bank
+        self.draw, self.setup, bank = SceneDrawer(scn), setup, setup.plan.bank
         self.outlines = [gripper_outline(g.pose, g.open_aperture_m) for g in bank.grasps]
         self.paths = [path_corners(bank.states[k, : bank.lengths[k], :2]) for k in range(len(bank))]
+        self._draw_static(faded=False)
+
+    def _draw_static(self, *, faded: bool) -> None:
+        scn, bank, intended = self.draw.scn, self.setup.plan.bank, self.setup.intended
         scn.ngeom = 0
         for k, (outline, path) in enumerate(zip(self.outlines, self.paths, strict=True)):
-            rgba = grasp_rgba(bank.grasps[k], k, len(bank))
-            self.draw.draw_polyline(path, (*rgba[:3], 0.5), TRAJECTORY_PX)
+            rgba = np.array(grasp_rgba(bank.grasps[k], k, len(bank)), float)
+            rgba[3] *= FADED_ALPHA if faded else 1.0
+            self.draw.draw_polyline(path, (*rgba[:3], 0.5 * rgba[3]), TRAJECTORY_PX)
             for line in outline:
                 self.draw.draw_polyline(line, rgba, CANDIDATE_PX)
-        self.n_static = scn.ngeom
+        if not faded:
+            poses = np.array([g.pose for g in bank.grasps]).reshape(-1, 3)
+            at = np.column_stack([poses[:, 0], np.full(len(poses), OVERLAY_Y_M - 2 * FRONT_M), poses[:, 1]])
+            for pos, text in candidate_labels(at + np.array([0.0, 0.0, LABEL_RISE_M]), intended):
+                draw_label(scn, pos, text, TARGET_RGBA if "*" in text else LABEL_RGBA)
+        self.n_static, self.faded = scn.ngeom, faded
 
-    def update(self, trial: TeleopTrial) -> None:
+    def update(self, trial: TeleopTrial, data: mujoco.MjData) -> None:
+        """Redraw the dynamic overlays of ``trial`` on its state copied into ``data``."""
         d, setup = self.draw, trial.setup
+        if setup is not self.setup or (trial.phase != "reach") != self.faded:
+            self.setup = setup  # the next target: the same scene and bank, another intended
+            self._draw_static(faded=trial.phase != "reach")
         d.scn.ngeom = self.n_static
         obj = setup.scene.objects[setup.target_object]
-        d.draw_polyline(
-            obj.outline_world(body_pose(trial.data, obj.body_id)), TARGET_RGBA, TARGET_PX, closed=True
-        )
+        d.draw_polyline(obj.outline_world(body_pose(data, obj.body_id)), TARGET_RGBA, TARGET_PX, closed=True)
         front = OVERLAY_Y_M - FRONT_M
         if 0 <= trial.selected < len(self.paths):
             d.draw_polyline(self.paths[trial.selected], SELECTED_RGBA, SELECTED_TRAJECTORY_PX, y_m=front)
             for line in self.outlines[trial.selected]:
                 d.draw_polyline(line, SELECTED_RGBA, SELECTED_PX, y_m=front)
         if np.hypot(*trial.user) > 1e-9:
-            tcp = SE2.translation(trial.grip.tcp_pose(trial.data))
+            tcp = SE2.translation(trial.grip.tcp_pose(data))
             d.draw_arrow(tcp, tcp + ARROW_S * trial.user, USER_RGBA, ARROW_RADIUS_M, y_m=front - FRONT_M)
 
 
 @dataclasses.dataclass(frozen=True)
 class TeleopSummary:
-    """What a session left: the ``logs`` of its trials (in order) and the ``files`` written."""
+    """What a session left: the ``logs`` of its trials (in order), the ``files`` written and the
+    control loop's ``timing`` (``ControlTiming.summary``)."""
 
     logs: tuple[TrialLog, ...]
     files: tuple[Path, ...]
+    timing: Mapping[str, float] = dataclasses.field(default_factory=dict)
+
+
+class ControlTiming:
+    """The control loop's wall-clock record: the period between consecutive control steps and
+    the trial time they advanced, for the state log and the session's summary."""
+
+    def __init__(self, dt_s: float) -> None:
+        self.dt_s, self.periods_s, self.dropped_s = dt_s, list[float](), 0.0
+        self.frames, self.display_s = 0, 0.0  # frames drawn, and the wall time the display ran
+        self._last: float | None = None
+
+    def tick(self, wall_s: float) -> float:
+        """A control step at ``wall_s`` (perf_counter s); returns the period since the last, s
+        (NaN for the first after a pause)."""
+        period = math.nan if self._last is None else wall_s - self._last
+        if self._last is not None:
+            self.periods_s.append(period)
+        self._last = wall_s
+        return period
+
+    def pause(self) -> None:
+        """The loop stops (a new scene, quit): the next step starts a new run of periods."""
+        self._last = None
+
+    def summary(self) -> dict[str, float]:
+        """p50 / p99 / max of the control period (ms, against the plan's ``target_ms``) and the
+        real-time factor: trial time advanced over the wall time it took."""
+        p = np.array(self.periods_s)
+        if len(p) == 0:
+            return {"control_steps": 0}
+        return {
+            "control_steps": len(p) + 1,
+            "control_period_target_ms": 1e3 * self.dt_s,
+            "control_period_p50_ms": float(1e3 * np.percentile(p, 50)),
+            "control_period_p99_ms": float(1e3 * np.percentile(p, 99)),
+            "control_period_max_ms": float(1e3 * p.max()),
+            "real_time_factor": float(len(p) * self.dt_s / p.sum()),
+            "dropped_s": float(self.dropped_s),
+            "display_frames": self.frames,
+            "display_fps": self.frames / self.display_s if self.display_s > 0 else math.nan,
+        }
 
 
 class _Session:
     """The session: trials one after another in one viewer per scene, driven by queued keys.
-    What differs between the worlds is the key map and the hooks at the end (the planar ones
-    here; ``spatial_session`` overrides them)."""
+
+    Two threads share the trial under ``self.lock``: the control thread (``_control``) steps
+    the physics and the assistant at the plan's control rate on the wall clock and writes the
+    state log; the caller's thread (``_display``) copies the state into the viewer's own
+    ``MjData`` and draws it at whatever rate the machine manages. What differs between the
+    worlds is the key map and the hooks at the end (the planar ones here; ``spatial_session``
+    overrides them)."""
 
     keymap: Mapping[int, Binding] = KEYMAP
 
     def __init__(
-        self, setup: TrialSetup, mode: Mode, seed: int, n_objects: int, scene: Path | None = None
+        self,
+        setup: TrialSetup,
+        mode: Mode,
+        seed: int,
+        n_objects: int,
+        scene: Path | None = None,
+        *,
+        timeout_s: float | None = None,
     ) -> None:
         self.setup, self.seed, self.n_objects, self.scene_file = setup, seed, n_objects, scene
         self.assist_mode = mode if mode is not Mode.MANUAL else DEFAULT_ASSIST
         self.assisted = mode is not Mode.MANUAL
+        self.timeout_s = timeout_s
         self.state_log: IO[str] | None = None  # --state-log, flushed line by line
         self.max_seconds: float | None = None
+        self.display_delay_s = 0.0  # a slow display, for tests: each frame waits this much longer
+        self.single_trial = False  # a study's trial: the session ends with the trial
+        self.block_label: str | None = None  # a study's block: shown instead of the mode's name
         self.echo: Callable[[str], None] = log.info
         self.keys: queue.SimpleQueue[int] = queue.SimpleQueue()  # filled by the viewer's thread
+        self.lock = threading.Lock()  # the trial, the data, the events: control vs display
         self.held, self.logs, self.show_help = self._new_held(), list[TrialLog](), True
         self.events: list[str] = ["start"]  # session events and keys for the next state-log line
         self.pressed: list[str] = []
         self.n_trials, self.t_start = 0, time.perf_counter()
-        self.data = setup.scene.new_data()  # one per scene: the viewer holds it
+        self.timing = ControlTiming(setup.plan.bank.dt_s)
+        self.data = setup.scene.new_data()  # one per scene: the control thread's
+        self._request: str | None = None  # what the control thread asks of the display: scene, quit
+        self._reset = threading.Event()  # the viewer's Backspace, seen by the display thread
+        self._failure: BaseException | None = None  # what stopped the control thread
         self._start_trial()
 
     def _start_trial(self) -> None:
         self.held.clear()
         self.trial = self._new_trial()
         self.n_trials += 1
-        self.origin = time.perf_counter()
 
-    def _end_trial(self) -> None:
+    def _end_trial(self, reason: str) -> None:
+        """The trial ends; given up before its verdict for ``reason`` (``ABANDON_REASONS``)."""
+        self.trial.abandon(reason)
         trial_log = self.trial.log()
         if trial_log is not None:
             self.logs.append(trial_log)
 
     def write(self, record: dict) -> None:
         s = self.setup
-        head = {"wall_s": round(time.perf_counter() - self.t_start, 4), "trial": self.n_trials}
+        wall = time.perf_counter()
+        period = self.timing.tick(wall) if record.pop("tick", True) else math.nan
+        head = {"wall_s": round(wall - self.t_start, 4), "trial": self.n_trials}
         head |= {"seed": s.seed, "target": s.target_object, "intended": s.intended, "assist": self.assisted}
         record["events"] = self.events + record["events"]
         record["pressed"], self.events, self.pressed = self.pressed, [], []
+        record["period_ms"] = None if math.isnan(period) else round(1e3 * period, 3)
         if self.state_log is not None:
             self.state_log.write(json.dumps(head | record) + "\n")
             self.state_log.flush()
@@ -172,60 +308,126 @@ class _Session:
     def run(self) -> None:
         """Viewers until quit (a new scene reopens the viewer on its model)."""
         while self._run_viewer() == "scene":
-            pass
-        self._end_trial()
-        self.events.append("quit")
-        self.write(self.trial.snapshot())
+            self.seed += 1
+            self.setup = self._prepare_scene(self.seed)
+            with self.lock:
+                self.data = self.setup.scene.new_data()
+                self._start_trial()
+        with self.lock:
+            self._end_trial("quit")
+            self.events.append("quit")
+            record = self.trial.snapshot()
+            record["tick"] = False
+            record["timing"] = self.timing.summary()
+            self.write(record)
 
     def _run_viewer(self) -> str:
         import mujoco.viewer
 
         model = self.setup.scene.model
+        shown = mujoco.MjData(model)  # the viewer's: the control thread's data is never drawn directly
+        mujoco.mj_copyData(shown, model, self.data)
         before = set(threading.enumerate())
         viewer = mujoco.viewer.launch_passive(
-            model, self.data, key_callback=self.keys.put, show_left_ui=False, show_right_ui=False
+            model, shown, key_callback=self.keys.put, show_left_ui=False, show_right_ui=False
         )
         threads = set(threading.enumerate()) - before
-        self.origin = time.perf_counter() - self.trial.time_s  # the trial clock's zero, wall clock
+        self._request, stop = None, threading.Event()
+        control = threading.Thread(target=self._control, args=(stop,), name="mjassist-control", daemon=True)
         try:
             with viewer.lock():
                 self._place_camera(viewer.cam)
                 self.overlay = self._new_overlay(viewer.user_scn)
-            return self._drive(viewer)
+            control.start()
+            return self._display(viewer, shown, control)
         except KeyboardInterrupt:
             return "quit"
         finally:
+            stop.set()
+            if control.is_alive():
+                control.join()
+            self.timing.pause()
             viewer.close()
             for t in threads:  # the viewer tears down its GL context after close() returns
                 t.join(timeout=10.0)
 
-    def _drive(self, viewer: Any) -> str:
-        next_text = 0.0
+    def _control(self, stop: threading.Event) -> None:
+        """The control thread: one control step (``n_sub`` physics steps) every ``dt`` of wall
+        clock until ``stop`` or a key that needs the display (a new scene, quit)."""
+        dt = self.setup.plan.bank.dt_s
+        deadline = time.perf_counter()
+        try:
+            while not stop.is_set():
+                now = time.perf_counter()
+                if now - deadline > MAX_LAG_S:  # a stall (a suspended process): drop the time, do not race
+                    self.timing.dropped_s += now - deadline
+                    deadline = now
+                with self.lock:
+                    self._request = self._control_step(now)
+                if self._request is not None:
+                    return
+                deadline += dt
+                time.sleep(max(0.0, deadline - time.perf_counter()))
+        except BaseException as err:  # the display thread raises it
+            self._failure = err
+
+    def _control_step(self, now: float) -> str | None:
+        """Keys, then one control step of the trial; a request for the display, or None."""
+        outcome = self._handle_keys()
+        if outcome is not None:
+            return outcome
+        if self.max_seconds is not None and now - self.t_start >= self.max_seconds:
+            return "quit"
+        if self._reset.is_set():  # the viewer's Backspace / reset
+            self._reset.clear()
+            self.events.append("restart")
+            if self.single_trial:  # a study's trial given up: the study goes on to the next
+                self.trial.abandon("restart")
+                return "quit"
+            self._restart(self.setup, "restart")
+        trial = self.trial
+        trial.advance(trial.time_s + trial.dt, self.held.take, self.write)
+        if self.single_trial and trial.over:
+            return "quit"
+        return None
+
+    def _display(self, viewer: Any, shown: mujoco.MjData, control: threading.Thread) -> str:
+        """Draw the latest state until the control thread asks for something or the window closed."""
+        began = time.perf_counter()
+        try:
+            return self._draw_until_done(viewer, shown, control)
+        finally:
+            self.timing.display_s += time.perf_counter() - began
+
+    def _draw_until_done(self, viewer: Any, shown: mujoco.MjData, control: threading.Thread) -> str:
+        model, next_text, shown_time = self.setup.scene.model, 0.0, shown.time
         while True:
             if not viewer.is_running():
                 return "quit"  # the window was closed (or the viewer's Ctrl+Q)
-            outcome = self._handle_keys(viewer)
-            if outcome is not None:
-                return outcome
+            if not control.is_alive():
+                if self._failure is not None:
+                    raise self._failure
+                return self._request or "quit"
             wall = time.perf_counter()
-            if self.max_seconds is not None and wall - self.t_start >= self.max_seconds:
-                return "quit"
-            lag = wall - self.origin - self.trial.time_s
-            if lag > MAX_LAG_S:  # a stall (slow machine, dragged window): drop the time, do not race
-                self.origin += lag
-            self.trial.advance(wall - self.origin, self.held.take, self.write)
+            texts = None
             with viewer.lock():
-                self.overlay.update(self.trial)
-            if wall >= next_text and viewer.is_running():
-                viewer.set_texts(self._texts())
-                next_text = wall + 1.0 / TEXT_HZ
+                if shown.time < shown_time - 0.5 * model.opt.timestep:
+                    self._reset.set()  # the viewer reset its data: the control thread restarts
+                with self.lock:
+                    mujoco.mj_copyData(shown, model, self.data)
+                    self.overlay.update(self.trial, shown)
+                    if wall >= next_text:
+                        texts, next_text = self._texts(), wall + 1.0 / TEXT_HZ
+                shown_time = shown.time
+            if texts is not None and viewer.is_running():
+                viewer.set_texts(texts)  # waits for the render thread to take them (a frame)
             viewer.sync()
-            if self.trial.was_reset():  # the viewer's Backspace / reset
-                self.events.append("restart")
-                self._restart(self.setup)
+            self.timing.frames += 1
+            if self.display_delay_s:
+                time.sleep(self.display_delay_s)
             time.sleep(max(0.0, wall + 1.0 / SYNC_HZ - time.perf_counter()))
 
-    def _handle_keys(self, viewer: Any) -> str | None:
+    def _handle_keys(self) -> str | None:
         while True:
             try:
                 binding = self.keymap.get(self.keys.get_nowait())
@@ -236,40 +438,48 @@ class _Session:
             self.pressed.append(binding.name)
             a = binding.action
             if a is Action.ASSIST:
+                if self.single_trial:
+                    continue  # a study's mode is the schedule's
                 self.assisted = not self.assisted
                 self.trial.set_assisted(self.assisted)
                 self.events.append("assist_on" if self.assisted else "assist_off")
             elif a is Action.TARGET:
+                if self.single_trial:
+                    continue
                 self.events.append("next_target")
-                self._restart(_next_target(self.setup))
+                self._restart(_next_target(self.setup), "next_target")
             elif a is Action.HELP:
                 self.show_help = not self.show_help
                 self.echo(self.keymap_help())
             elif a is Action.SCENE:
+                if self.single_trial:
+                    continue
                 self.events.append("new_scene")
-                if viewer.is_running():
-                    viewer.set_texts([_text("Preparing the next scene ...", "")])
-                self._end_trial()
-                self.seed += 1
-                self.setup = self._prepare_scene(self.seed)
-                self.data = self.setup.scene.new_data()
-                self._start_trial()
+                self._end_trial("new_scene")
                 return "scene"
             elif a is Action.QUIT:
                 return "quit"
             else:
                 self.held.press(binding)
 
-    def _restart(self, setup: TrialSetup) -> None:
-        self._end_trial()
+    def _restart(self, setup: TrialSetup, reason: str) -> None:
+        self._end_trial(reason)
         self.setup = setup
         self._start_trial()
 
     def _texts(self) -> list[tuple[int, int, str, str]]:
         t, s = self.trial, self.setup
         m = len(s.plan.bank)
-        state = t.phase if not t.verdict else f"{t.verdict}: / next target, * new scene, Backspace again"
-        mode = t.assistant.mode.value + ("" if self.assisted else f" (Enter: {self.assist_mode.value})")
+        if t.timed_out:
+            state = "out of time: / next target, * new scene, Backspace again"
+        elif t.verdict:
+            state = f"{t.verdict}: / next target, * new scene, Backspace again"
+        else:
+            state = t.phase
+        if self.block_label is not None:  # a study's participant is not told the mode
+            mode = f"block {self.block_label}"
+        else:
+            mode = t.assistant.mode.value + ("" if self.assisted else f" (Enter: {self.assist_mode.value})")
         values = [
             mode,
             f"{self.n_trials} (scene seed {s.seed})",
@@ -281,7 +491,7 @@ class _Session:
         ]
         texts = [_text("Mode\nTrial\nTime\nSelected\nWeight\nTarget\nState", "\n".join(values))]
         if self.show_help:
-            texts.append(_text(*self.help_columns(), grid=mujoco.mjtGridPos.mjGRID_TOPRIGHT))
+            texts.append(_text(*self.help_columns(), grid=HELP_GRID))
         return texts
 
     # -- The world's parts (the planar world's; ``spatial_session._SpatialSession`` overrides them) --
@@ -298,28 +508,71 @@ class _Session:
         return HeldKeys()
 
     def _new_trial(self) -> TeleopTrial:
-        return TeleopTrial(self.setup, self.data, self.assist_mode, assisted=self.assisted)
+        return TeleopTrial(
+            self.setup, self.data, self.assist_mode, assisted=self.assisted, timeout_s=self.timeout_s
+        )
 
     def _new_overlay(self, scn: mujoco.MjvScene) -> _Overlay:
         return _Overlay(scn, self.setup)
 
     def _place_camera(self, cam: mujoco.MjvCamera) -> None:
-        cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
-        cam.fixedcamid = self.setup.scene.model.camera("front").id
+        """A level free camera looking along +y at the plane, framed on the workspace (every
+        object, candidate and the hand at its start) below the top ``HELP_TOP`` of the window,
+        where the status and the key map sit."""
+        from mjassist.viz.spatial_video import framing_camera
+
+        framed = framing_camera(
+            _workspace_points(self.setup),
+            azimuth_deg=90.0,
+            elevation_deg=0.0,
+            fovy_deg=float(self.setup.scene.model.vis.global_.fovy),
+            aspect=CAMERA_ASPECT,
+            top_reserved=HELP_TOP,
+            margin=CAMERA_MARGIN,
+        )
+        cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+        cam.lookat[:], cam.distance = framed.lookat, framed.distance
+        cam.azimuth, cam.elevation = framed.azimuth, framed.elevation
 
     def _prepare_scene(self, seed: int) -> TrialSetup:
         """The setup the new-scene key opens (on the next seed)."""
         return _prepare(seed, self.n_objects, self.scene_file)
 
-    def record(self, trial_log: TrialLog, path: Path) -> Path:
+    def record(self, trial_log: TrialLog, path: Path, *, video: Path | None = None) -> Path:
+        """Write ``trial_log``'s rerun recording (with its ``video`` on the timeline, if given)."""
         from mjassist.viz.recording import record_trial
 
-        return record_trial(trial_log, path)
+        return record_trial(trial_log, path, video=video)
 
-    def render(self, trial_log: TrialLog, path: Path, *, width: int, height: int) -> Path:
+    def render(
+        self,
+        trial_log: TrialLog,
+        path: Path,
+        *,
+        width: int,
+        height: int,
+        progress: Callable[[int, int], None],
+    ) -> Path:
+        """Write ``trial_log``'s video, calling ``progress(done, total)`` as frames are done."""
         from mjassist.viz.video import render_trial
 
-        return render_trial(trial_log, path, width=width, height=height)
+        return render_trial(trial_log, path, width=width, height=height, progress=progress)
+
+
+def _workspace_points(setup: TrialSetup) -> np.ndarray:
+    """(k, 3) world points the planar viewer frames: the clutter's whole width, the objects'
+    outlines where they settled, every candidate's open-hand outline and the hand at its start
+    (with its body above the TCP)."""
+    scene = setup.scene
+    data = scene.new_data()
+    xz = [obj.outline_world(body_pose(data, obj.body_id)) for obj in scene.objects]
+    xz += [line for g in setup.plan.bank.grasps for line in gripper_outline(g.pose, g.open_aperture_m)]
+    x, z, _ = scene.gripper.tcp_pose(data)
+    xz.append(np.array([[x, z], [x, z + HAND_HEIGHT_M]]))
+    edge = WORKSPACE_HALF_WIDTH_M + HAND_HALF_WIDTH_M  # where props may lie, and the hand reaching them
+    xz.append(np.array([[-edge, 0.0], [edge, 0.0]]))
+    points = np.concatenate(xz)
+    return np.column_stack([points[:, 0], np.zeros(len(points)), points[:, 1]])
 
 
 def _text(left: str, right: str, grid: int = mujoco.mjtGridPos.mjGRID_TOPLEFT) -> tuple[int, int, str, str]:
@@ -382,26 +635,107 @@ def _run_session(
     width: int,
     height: int,
     echo: Callable[[str], None] | None,
+    display_delay_s: float = 0.0,
+    on_written: Callable[[Path], object] | None = None,
 ) -> TeleopSummary:
-    """Run ``session`` until quit, then write each trial's recordings (``run_teleop``'s options)."""
+    """Run ``session`` until quit, then write each trial's recordings (``run_teleop``'s options):
+    the state log is written as the session runs and the rerun recordings right after it (fast),
+    the videos last with a progress line, each recording rewritten with its trial's video once
+    that is whole. Every file is written beside its target and renamed when complete, so an
+    interrupt (Ctrl-C, a kill) while writing leaves the files already written whole."""
     offscreen = session.setup.scene.model.vis.global_
     if video is not None and (width > offscreen.offwidth or height > offscreen.offheight):
         limit = f"{offscreen.offwidth}x{offscreen.offheight}"
         raise InvalidArgumentError(f"video {width}x{height} exceeds the model's offscreen buffer {limit}")
     session.max_seconds, session.echo = max_seconds, echo if echo is not None else log.info
+    session.display_delay_s = _check_delay(display_delay_s)
     session.echo(session.keymap_help())
     with contextlib.ExitStack() as stack:
         if state_log is not None:
             Path(state_log).parent.mkdir(parents=True, exist_ok=True)
             session.state_log = stack.enter_context(Path(state_log).open("w"))
         session.run()
-    files = [Path(state_log)] if state_log is not None else []
-    for k, trial_log in enumerate(session.logs, 1):
+    files = _Written(on_written)
+    if state_log is not None:
+        files.append(Path(state_log))
+    write_media(session, session.logs, files, rerun=rerun, video=video, width=width, height=height)
+    return TeleopSummary(tuple(session.logs), tuple(files), session.timing.summary())
+
+
+class _Written(list[Path]):
+    """The files written so far, each also told to ``on_written`` as it is complete (a caller
+    interrupted later still knows what is whole)."""
+
+    def __init__(self, on_written: Callable[[Path], object] | None) -> None:
+        super().__init__()
+        self.on_written = on_written
+
+    def append(self, path: Path) -> None:
+        super().append(path)
+        if self.on_written is not None:
+            self.on_written(path)
+
+
+def write_media(
+    session: _Session,
+    logs: Sequence[TrialLog],
+    files: list[Path],
+    *,
+    rerun: str | Path | None,
+    video: str | Path | None,
+    width: int,
+    height: int,
+    recorded: bool = False,
+) -> None:
+    """Trial k's recording at ``<rerun stem>-<k>`` (k >= 2), then its video; ``files`` gets each
+    path as it is complete (so a caller that catches an interrupt knows what is whole).
+    ``recorded``: the recordings were written before; only rewrite them with their videos."""
+    recordings = []
+    for k, trial_log in enumerate(logs, 1):
         if rerun is not None:
-            files.append(session.record(trial_log, _numbered(Path(rerun), k)))
-        if video is not None:
-            files.append(session.render(trial_log, _numbered(Path(video), k), width=width, height=height))
-    return TeleopSummary(tuple(session.logs), tuple(files))
+            path = _numbered(Path(rerun), k)
+            recordings.append(path if recorded else session.record(trial_log, path))
+            if not recorded:
+                files.append(path)
+    if video is None:
+        return
+    for k, trial_log in enumerate(logs, 1):
+        bar = ProgressLine(f"video {k} of {len(logs)}", session.echo)
+        path = session.render(trial_log, _numbered(Path(video), k), width=width, height=height, progress=bar)
+        files.append(path)
+        if recordings:  # the recording again, now with its video on the timeline
+            session.record(trial_log, recordings[k - 1], video=path)
+
+
+class ProgressLine:
+    """A progress callback (done, total) that shows ``label`` with a bar: redrawn in place on a
+    terminal, in a few lines through ``echo`` otherwise."""
+
+    WIDTH = 30
+
+    def __init__(self, label: str, echo: Callable[[str], None], stream: IO[str] | None = None) -> None:
+        self.label, self.echo, self.stream = label, echo, stream if stream is not None else sys.stderr
+        self.tty, self._shown = self.stream.isatty(), -1
+
+    def __call__(self, done: int, total: int) -> None:
+        share = done / total if total else 1.0
+        if self.tty:
+            bar = "#" * round(self.WIDTH * share)
+            self.stream.write(f"\r{self.label} [{bar:<{self.WIDTH}}] {done}/{total} frames")
+            if done >= total:
+                self.stream.write("\n")
+            self.stream.flush()
+        elif int(4 * share) > self._shown:  # 0 %, 25 %, 50 %, 75 %, 100 %
+            self._shown = int(4 * share)
+            self.echo(f"{self.label}: {done}/{total} frames")
+
+
+def _check_delay(display_delay_s: object) -> float:
+    if isinstance(display_delay_s, bool) or not isinstance(display_delay_s, int | float):
+        raise InvalidTypeError(f"display_delay_s must be a number of seconds; got {display_delay_s!r}")
+    if not (math.isfinite(display_delay_s) and 0.0 <= display_delay_s <= 5.0):
+        raise InvalidArgumentError(f"display_delay_s must be in [0, 5] s; got {display_delay_s}")
+    return float(display_delay_s)
 
 
 def run_teleop(
@@ -417,17 +751,24 @@ def run_teleop(
     scene: str | Path | None = None,
     width: int = 640,
     height: int = 480,
+    timeout_s: float | None = None,
     echo: Callable[[str], None] | None = None,
+    display_delay_s: float = 0.0,
+    on_written: Callable[[Path], object] | None = None,
 ) -> TeleopSummary:
     """Teleoperate in the viewer until quit (or ``max_seconds`` of wall clock); then write each
     trial's ``rerun`` recording and ``video`` (``width`` x ``height``) from its log. ``scene``
-    is a user's MJCF file to use instead of clutter from ``seed``. ``echo`` shows the key map on
-    the help key (default: the log, at INFO)."""
+    is a user's MJCF file to use instead of clutter from ``seed``; ``timeout_s`` ends a reach
+    that takes longer (none by default). ``echo`` shows the key map on the help key (default:
+    the log, at INFO). ``display_delay_s`` makes every drawn frame that much slower (a slow
+    display, for testing that the control loop keeps real time without it). ``on_written(path)``
+    is told of each file once it is whole."""
     mode = Mode.parse(mode)
     _check_options(rerun=rerun, video=video, width=width, height=height, max_seconds=max_seconds)
+    check_timeout(timeout_s)
     scene_path = Path(scene) if scene is not None else None
     setup = _prepare(seed, n_objects, scene_path, target)
-    session = _Session(setup, mode, seed, n_objects, scene_path)
+    session = _Session(setup, mode, seed, n_objects, scene_path, timeout_s=timeout_s)
     return _run_session(
         session,
         rerun=rerun,
@@ -437,4 +778,6 @@ def run_teleop(
         width=width,
         height=height,
         echo=echo,
+        display_delay_s=display_delay_s,
+        on_written=on_written,
     )

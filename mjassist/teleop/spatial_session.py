@@ -41,7 +41,18 @@ from mjassist.experiment.trial_log import TrialLog
 from mjassist.geometry import se3
 from mjassist.names import Mode
 from mjassist.scene.spatial_scene import SpatialScene
-from mjassist.teleop.session import TeleopSummary, _check_options, _run_session, _Session
+from mjassist.teleop.session import (
+    FADED_ALPHA,
+    HELP_TOP,
+    LABEL_RGBA,
+    Progress,
+    TeleopSummary,
+    _check_options,
+    _run_session,
+    _Session,
+    candidate_labels,
+    draw_label,
+)
 from mjassist.teleop.spatial_trial import (
     SPATIAL_KEYMAP,
     SpatialHeldKeys,
@@ -49,6 +60,7 @@ from mjassist.teleop.spatial_trial import (
     spatial_keymap_text,
     spatial_overlay_columns,
 )
+from mjassist.teleop.trial import check_timeout
 from mjassist.viz.render import SceneDrawer, grasp_rgba
 from mjassist.viz.spatial_video import (
     ARROW_RADIUS_M,
@@ -64,6 +76,7 @@ from mjassist.viz.video import ARROW_S, SELECTED_RGBA, TARGET_PX, TARGET_RGBA, U
 CAMERA_AZIMUTH_DEG = 90.0  # looking along +y: the user's view across the table
 CAMERA_ELEVATION_DEG = -50.0
 CAMERA_ASPECT = 4.0 / 3.0  # framed for a 4:3 window (wider windows show more at the sides)
+LABEL_RISE_M = 0.02  # a number sits this far above its candidate's TCP
 CAMERA_MARGIN = 0.12  # of each half-frame kept clear around the framed content
 # The viewer's shadows off: under software GL (Xvfb, llvmpipe) they double a frame's time (about
 # 130 to 260 ms measured over the table), and the session's text updates wait for a frame (the
@@ -75,37 +88,53 @@ _EDGES = [(i, j) for i in range(8) for j in range(i + 1, 8) if bin(i ^ j).count(
 
 class _SpatialOverlay:
     """The trial's overlays in the viewer's user scene (see the module's docstring): every
-    candidate and trajectory once (static), then each frame the target's box, the selected
-    candidate highlighted and the user's input arrow."""
+    candidate with its number and trajectory once (static; faint once the hand closed), then
+    each frame the target's box, the selected candidate highlighted and the user's input arrow."""
 
     def __init__(self, scn: mujoco.MjvScene, setup: SpatialTrialSetup) -> None:
-        self.draw, bank = SceneDrawer(scn), _bank(setup)
+        self.draw, self.setup, bank = SceneDrawer(scn), setup, _bank(setup)
         self.hand = _spatial_scene(setup).hand
         self.paths = [_corners(bank.poses[k, : bank.lengths[k], :3]) for k in range(len(bank))]
+        self._draw_static(faded=False)
+
+    def _draw_static(self, *, faded: bool) -> None:
+        scn, bank, intended = self.draw.scn, _bank(self.setup), self.setup.intended
         scn.ngeom = 0
         for k, (grasp, path) in enumerate(zip(bank.grasps, self.paths, strict=True)):
-            rgba = grasp_rgba(grasp, k, len(bank))  # type: ignore[arg-type]  # only .verification is read
-            self.draw.draw_polyline3d(path, (*rgba[:3], 0.5), TRAJECTORY_PX)
+            rgba = np.array(grasp_rgba(grasp, k, len(bank)), float)  # type: ignore[arg-type,type-var]  # .verification only
+            rgba[3] *= FADED_ALPHA if faded else 1.0
+            self.draw.draw_polyline3d(path, (*rgba[:3], 0.5 * rgba[3]), TRAJECTORY_PX)
             self.draw.draw_sphere(grasp.pose[:3], MARKER_RADIUS_M, rgba)
-        self.n_static = scn.ngeom
+        if not faded:
+            at = np.array([g.pose[:3] for g in bank.grasps]).reshape(-1, 3) + np.array(
+                [0.0, 0.0, LABEL_RISE_M]
+            )
+            for pos, text in candidate_labels(at, intended):
+                draw_label(scn, pos, text, TARGET_RGBA if "*" in text else LABEL_RGBA)
+        self.n_static, self.faded = scn.ngeom, faded
 
-    def update(self, trial: SpatialTeleopTrial) -> None:
+    def update(self, trial: SpatialTeleopTrial, data: mujoco.MjData) -> None:
+        """Redraw the dynamic overlays of ``trial`` on its state copied into ``data``."""
         d, setup = self.draw, trial.setup
+        if setup is not self.setup or (trial.phase != "reach") != self.faded:
+            self.setup = setup
+            self._draw_static(faded=trial.phase != "reach")
         d.scn.ngeom = self.n_static
         obj = _spatial_scene(setup).objects[setup.target_object]
         lo, hi = obj.mesh_vertices.min(0), obj.mesh_vertices.max(0)
         box = 0.5 * (lo + hi) + _CUBE * (0.5 * (hi - lo))  # (8, 3) in the body frame
-        pos, quat = trial.data.xpos[obj.body_id], trial.data.xquat[obj.body_id]
+        pos, quat = data.xpos[obj.body_id], data.xquat[obj.body_id]
         corners = pos + box @ se3.matrix_from_quat(quat).T
         for i, j in _EDGES:
             d.draw_polyline3d(corners[[i, j]], TARGET_RGBA, TARGET_PX)
         bank = _bank(setup)
         if 0 <= trial.selected < len(self.paths):
             d.draw_polyline3d(self.paths[trial.selected], SELECTED_RGBA, SELECTED_TRAJECTORY_PX)
-            grasp = bank.grasps[trial.selected]
-            d.draw_spatial_hand(grasp.pose, grasp.open_aperture_m, self.hand, SELECTED_HAND_RGBA)
+            if trial.phase == "reach":
+                grasp = bank.grasps[trial.selected]
+                d.draw_spatial_hand(grasp.pose, grasp.open_aperture_m, self.hand, SELECTED_HAND_RGBA)
         if np.linalg.norm(trial.user) > 1e-9:
-            tcp = trial.grip.tcp_pose(trial.data)[:3]
+            tcp = trial.grip.tcp_pose(data)[:3]
             d.draw_arrow3d(tcp, tcp + ARROW_S * trial.user, USER_RGBA, ARROW_RADIUS_M)
 
 
@@ -146,7 +175,9 @@ class _SpatialSession(_Session):
 
     def _new_trial(self) -> SpatialTeleopTrial:  # type: ignore[override]  # the spatial world's
         assert isinstance(self.setup, SpatialTrialSetup)
-        return SpatialTeleopTrial(self.setup, self.data, self.assist_mode, assisted=self.assisted)
+        return SpatialTeleopTrial(
+            self.setup, self.data, self.assist_mode, assisted=self.assisted, timeout_s=self.timeout_s
+        )
 
     def _new_overlay(self, scn: mujoco.MjvScene) -> _SpatialOverlay:  # type: ignore[override]
         assert isinstance(self.setup, SpatialTrialSetup)
@@ -162,6 +193,7 @@ class _SpatialSession(_Session):
             elevation_deg=CAMERA_ELEVATION_DEG,
             fovy_deg=float(self.setup.scene.model.vis.global_.fovy),
             aspect=CAMERA_ASPECT,
+            top_reserved=HELP_TOP,
             margin=CAMERA_MARGIN,
         )
         cam.type = mujoco.mjtCamera.mjCAMERA_FREE
@@ -171,15 +203,23 @@ class _SpatialSession(_Session):
     def _prepare_scene(self, seed: int) -> SpatialTrialSetup:
         return _prepare_spatial(seed, self.n_objects, self.scene_file)
 
-    def record(self, trial_log: TrialLog, path: Path) -> Path:
+    def record(self, trial_log: TrialLog, path: Path, *, video: Path | None = None) -> Path:
         from mjassist.viz.spatial_recording import record_spatial_trial
 
-        return Path(record_spatial_trial(trial_log, path))
+        return Path(record_spatial_trial(trial_log, path, video=video))
 
-    def render(self, trial_log: TrialLog, path: Path, *, width: int, height: int) -> Path:
+    def render(
+        self,
+        trial_log: TrialLog,
+        path: Path,
+        *,
+        width: int,
+        height: int,
+        progress: Progress,
+    ) -> Path:
         from mjassist.viz.spatial_video import render_spatial_trial
 
-        return render_spatial_trial(trial_log, path, width=width, height=height)
+        return render_spatial_trial(trial_log, path, width=width, height=height, progress=progress)
 
 
 def _prepare_spatial(
@@ -205,18 +245,20 @@ def run_spatial_teleop(
     scene: str | Path | None = None,
     width: int = 640,
     height: int = 480,
+    timeout_s: float | None = None,
     echo: Callable[[str], None] | None = None,
+    display_delay_s: float = 0.0,
+    on_written: Callable[[Path], object] | None = None,
 ) -> TeleopSummary:
-    """``session.run_teleop`` in the spatial world: teleoperate in the viewer until quit (or
-    ``max_seconds`` of wall clock), then write each trial's ``rerun`` recording and ``video``
-    (``width`` x ``height``) from its log. ``scene`` is a user's MJCF file of free-joint bodies
-    instead of clutter from ``seed``. ``echo`` shows the key map on the help key (default: the
-    log, at INFO). Raises ``session.NoDisplayError`` without a display."""
+    """``session.run_teleop`` in the spatial world (the same options): teleoperate in the viewer
+    until quit, then write each trial's recordings. ``scene`` is a user's MJCF file of free-joint
+    bodies instead of clutter from ``seed``. Raises ``session.NoDisplayError`` without a display."""
     mode = Mode.parse(mode)
     _check_options(rerun=rerun, video=video, width=width, height=height, max_seconds=max_seconds)
+    check_timeout(timeout_s)
     scene_path = Path(scene) if scene is not None else None
     setup = _prepare_spatial(seed, n_objects, scene_path, target)
-    session = _SpatialSession(setup, mode, seed, n_objects, scene_path)
+    session = _SpatialSession(setup, mode, seed, n_objects, scene_path, timeout_s=timeout_s)
     return _run_session(
         session,
         rerun=rerun,
@@ -226,4 +268,6 @@ def run_spatial_teleop(
         width=width,
         height=height,
         echo=echo,
+        display_delay_s=display_delay_s,
+        on_written=on_written,
     )

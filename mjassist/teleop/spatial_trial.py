@@ -35,6 +35,7 @@ one step at a time so that the viewer can follow), logged into a ``TrialLog``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import StrEnum
@@ -53,7 +54,17 @@ from mjassist.experiment.trial_log import Event, TrialLog
 from mjassist.names import Mode
 from mjassist.scene.physics import check_health
 from mjassist.scene.spatial_scene import SpatialScene
-from mjassist.teleop.trial import _NAV_DIGITS, OPERATOR, Action, keymap_text, overlay_columns
+from mjassist.teleop.trial import (
+    _NAV_DIGITS,
+    OPERATOR,
+    Action,
+    check_time,
+    check_timeout,
+    keymap_text,
+    overlay_columns,
+    record_abandon,
+    record_toggle,
+)
 
 
 class SpatialAction(StrEnum):
@@ -191,7 +202,13 @@ class SpatialTeleopTrial(SpatialTrialStepper):
     ``assist_mode`` acts while ``assisted``, otherwise manual; ``set_assisted`` switches mid-reach."""
 
     def __init__(
-        self, setup: SpatialTrialSetup, data: mujoco.MjData, assist_mode: Mode, *, assisted: bool
+        self,
+        setup: SpatialTrialSetup,
+        data: mujoco.MjData,
+        assist_mode: Mode,
+        *,
+        assisted: bool,
+        timeout_s: float | None = None,
     ) -> None:
         scene: SpatialScene = setup.scene  # type: ignore[assignment]  # a SpatialTrialSetup's
         mujoco.mj_resetData(scene.model, data)  # then as ``SpatialScene.new_data``
@@ -205,22 +222,30 @@ class SpatialTeleopTrial(SpatialTrialStepper):
         self.assisted = self.ever_assisted = assisted
         super().__init__(setup, data, self._assistants[assisted])
         self.steps = 0  # physics steps
+        self.timeout_s, self.timed_out = check_timeout(timeout_s), False
         self.assistant.reset(self.grip.tcp_pose(data), self.grip.aperture(data))
 
     @property
     def time_s(self) -> float:
         return self.steps * self.model.opt.timestep
 
+    @property
+    def over(self) -> bool:
+        """Whether the trial has ended: judged and observed, or out of time."""
+        return self.finished or self.timed_out
+
     def set_assisted(self, on: bool) -> None:
+        """As ``TeleopTrial.set_assisted``."""
         if on != self.assisted:
             self.assisted = on
             self.ever_assisted |= on
             self.assistant = self._assistants[on]
             self.assistant.reset(self.grip.tcp_pose(self.data), self.grip.aperture(self.data))
+            record_toggle(self, on)
 
-    def was_reset(self) -> bool:
-        """Whether someone else (the viewer's reset) set the clock of ``data`` back."""
-        return self.data.time < self.time_s - 0.5 * self.model.opt.timestep
+    def abandon(self, reason: str) -> None:
+        """As ``TeleopTrial.abandon``."""
+        record_abandon(self, reason)
 
     def advance(
         self, until_s: float, keys: Callable[[], SpatialKeyInput], on_tick: Callable[[dict], None]
@@ -241,7 +266,7 @@ class SpatialTeleopTrial(SpatialTrialStepper):
 
     def _tick(self, keys: SpatialKeyInput) -> dict | None:
         """One control step and its state-log record; None once the verdict is in."""
-        if self.finished:
+        if self.over or check_time(self, self.ticks * self.dt):
             return None
         t = self.ticks * self.dt
         tcp, aperture = self.grip.tcp_pose(self.data), self.grip.aperture(self.data)
@@ -286,4 +311,4 @@ class SpatialTeleopTrial(SpatialTrialStepper):
         if not self.rec.time:
             return None
         mode = self._assistants[True].mode if self.ever_assisted else Mode.MANUAL
-        return self.trial_log(mode, OPERATOR)
+        return self.trial_log(mode, OPERATOR, math.nan if self.timeout_s is None else self.timeout_s)

@@ -20,18 +20,23 @@ by the trial runner's recorder into a ``TrialLog``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from enum import StrEnum
+from typing import Any, Protocol
 
 import mujoco
+import numpy as np
 
 from mjassist.arrays import FloatArray
 from mjassist.assistance.assist import Assistant, Mode
+from mjassist.errors import InvalidArgumentError, InvalidTypeError
 from mjassist.experiment.operators import DIRECTIONS, STOP, KeyInput
+from mjassist.experiment.phases import Phase, Verdict
 from mjassist.experiment.setup import TrialSetup
-from mjassist.experiment.trial import TrialStepper
-from mjassist.experiment.trial_log import Event, TrialLog
+from mjassist.experiment.trial import Recorder, TrialStepper
+from mjassist.experiment.trial_log import ABANDON_REASONS, Event, TrialLog
 from mjassist.scene.physics import check_health
 
 OPERATOR = "keyboard"
@@ -164,7 +169,15 @@ class TeleopTrial(TrialStepper):
     viewer holds it), ``TrialStepper``'s phases stepped to a clock. ``assist_mode`` acts while
     ``assisted``, otherwise manual; ``set_assisted`` switches mid-reach."""
 
-    def __init__(self, setup: TrialSetup, data: mujoco.MjData, assist_mode: Mode, *, assisted: bool) -> None:
+    def __init__(
+        self,
+        setup: TrialSetup,
+        data: mujoco.MjData,
+        assist_mode: Mode,
+        *,
+        assisted: bool,
+        timeout_s: float | None = None,
+    ) -> None:
         scene = setup.scene
         mujoco.mj_resetData(scene.model, data)
         data.qpos[:], data.qvel[:], data.ctrl[:] = scene.qpos, scene.qvel, scene.ctrl
@@ -173,6 +186,7 @@ class TeleopTrial(TrialStepper):
         self.assisted = self.ever_assisted = assisted
         super().__init__(setup, data, self._assistants[assisted])
         self.steps = 0  # physics steps
+        self.timeout_s, self.timed_out = check_timeout(timeout_s), False
         self.assistant.reset(self.grip.tcp_pose(data), self.grip.aperture(data))
 
     @property
@@ -183,15 +197,24 @@ class TeleopTrial(TrialStepper):
     def time_s(self) -> float:
         return self.steps * self.model.opt.timestep
 
+    @property
+    def over(self) -> bool:
+        """Whether the trial has ended: judged and observed, or out of time."""
+        return self.finished or self.timed_out
+
     def set_assisted(self, on: bool) -> None:
+        """Assistance on (``assist_mode``) or off (manual) from the next control step; the switch
+        is an ``assist_on`` / ``assist_off`` event (the steps' modes record it too)."""
         if on != self.assisted:
             self.assisted = on
             self.ever_assisted |= on
             self.assistant.reset(self.grip.tcp_pose(self.data), self.grip.aperture(self.data))
+            record_toggle(self, on)
 
-    def was_reset(self) -> bool:
-        """Whether someone else (the viewer's reset) set the clock of ``data`` back."""
-        return self.data.time < self.time_s - 0.5 * self.model.opt.timestep
+    def abandon(self, reason: str) -> None:
+        """The person gave the trial up (``ABANDON_REASONS``): an ``abandoned`` event, unless the
+        trial already ended (a verdict, or out of time) or never took a step."""
+        record_abandon(self, reason)
 
     def advance(self, until_s: float, keys: Callable[[], KeyInput], on_tick: Callable[[dict], None]) -> None:
         """Step the physics to ``until_s`` (trial time), a control step every ``n_sub`` steps
@@ -208,7 +231,7 @@ class TeleopTrial(TrialStepper):
 
     def _tick(self, keys: KeyInput) -> dict | None:
         """One control step and its state-log record; None once the verdict is in."""
-        if self.finished:
+        if self.over or check_time(self, self.ticks * self.dt):
             return None
         t = self.ticks * self.dt
         tcp, aperture = self.grip.tcp_pose(self.data), self.grip.aperture(self.data)
@@ -252,4 +275,63 @@ class TeleopTrial(TrialStepper):
         if not self.rec.time:
             return None
         mode = self._assistants[True].mode if self.ever_assisted else Mode.MANUAL
-        return self.trial_log(mode, OPERATOR)
+        return self.trial_log(mode, OPERATOR, math.nan if self.timeout_s is None else self.timeout_s)
+
+
+class _Teleoperated(Protocol):
+    """What the helpers below read of either world's teleop trial."""
+
+    rec: Recorder
+    ticks: int
+    dt: float
+    timeout_s: float | None
+    timed_out: bool
+    user: FloatArray
+    ctrl: FloatArray
+
+    @property
+    def assistant(self) -> Any: ...
+
+    @property
+    def phase(self) -> Phase: ...
+
+    @property
+    def verdict(self) -> Verdict | None: ...
+
+    def timeout(self, timeout_s: float) -> None: ...
+
+
+def check_timeout(timeout_s: float | None) -> float | None:
+    """A teleop trial's reach time limit: None (none) or a number of seconds in (0, 600]."""
+    if timeout_s is None:
+        return None
+    if isinstance(timeout_s, bool) or not isinstance(timeout_s, int | float):
+        raise InvalidTypeError(f"timeout_s must be a number of seconds or None; got {timeout_s!r}")
+    if not (math.isfinite(timeout_s) and 0.0 < timeout_s <= 600.0):
+        raise InvalidArgumentError(f"timeout_s must be in (0, 600] s; got {timeout_s}")
+    return float(timeout_s)
+
+
+def check_time(trial: _Teleoperated, t: float) -> bool:
+    """Whether the reach ran out of time at ``t`` (s): then a ``timeout`` event, the hand stopped,
+    and the trial is over (True)."""
+    if trial.timeout_s is None or trial.phase != "reach" or t < trial.timeout_s - 1e-9:
+        return False
+    trial.timeout(trial.timeout_s)
+    trial.timed_out = True
+    trial.user = np.zeros_like(trial.user)
+    trial.ctrl[: len(trial.user)] = 0.0  # the translational velocity: the hand stops where it is
+    return True
+
+
+def record_toggle(trial: _Teleoperated, on: bool) -> None:
+    mode = trial.assistant.mode.value
+    trial.rec.event(trial.ticks * trial.dt, "assist_on" if on else "assist_off", mode)
+
+
+def record_abandon(trial: _Teleoperated, reason: str) -> None:
+    if reason not in ABANDON_REASONS:
+        raise InvalidArgumentError(f"unknown reason {reason!r}; choose one of {list(ABANDON_REASONS)}")
+    given_up = any(e.kind == "abandoned" for e in trial.rec.events)
+    if trial.verdict is None and not trial.timed_out and trial.rec.time and not given_up:
+        trial.rec.event(trial.ticks * trial.dt, "abandoned", reason)
