@@ -474,9 +474,9 @@ def cmd_trial(args: argparse.Namespace, outputs: Outputs) -> int:
     if args.rerun:
         from mjassist.viz.trial_media import write_trial_recording
 
-        with atomic_path(out / "trial.rrd") as tmp:
-            write_trial_recording(log, tmp)
-        written.append(outputs.add(out / "trial.rrd"))
+        # (written whole or not at all by the recorder itself) with the video on its timeline
+        video = out / "trial.mp4" if args.video else None
+        written.append(outputs.add(write_trial_recording(log, out / "trial.rrd", video=video)))
     verdict = "succeeded" if m.success else f"failed ({m.outcome})"
     print(
         f"{setup.scene.summary()}; {args.mode} trial by {log.operator} on object {log.target_object} "
@@ -633,16 +633,22 @@ def cmd_teleop(args: argparse.Namespace, outputs: Outputs) -> int:
         if path is not None:
             check_out_dir(path.parent)
     options = {"n_objects": args.objects, "max_seconds": args.max_seconds, "state_log": args.state_log}
+    options["timeout_s"] = args.timeout
     for name in ("seed", "mode", "target", "rerun", "video", "width", "height", "scene"):
         options[name] = getattr(args, name)
-    summary = run_teleop(**options, echo=lambda text: print(text, flush=True))
-    for path in summary.files:
-        outputs.add(path)
+    summary = run_teleop(**options, echo=lambda text: print(text, flush=True), on_written=outputs.add)
     for k, trial_log in enumerate(summary.logs, 1):
         m = metrics(trial_log)
         print(
             f"trial {k}: {trial_log.mode} on object {trial_log.target_object}: {m.outcome}, "
             f"{len(trial_log)} steps, {m.key_presses} key presses"
+        )
+    t = summary.timing
+    if t.get("control_steps"):
+        print(
+            f"control: {t['control_steps']} steps, period p50 {t['control_period_p50_ms']:.1f} ms / p99 "
+            f"{t['control_period_p99_ms']:.1f} ms (target {t['control_period_target_ms']:.0f} ms), "
+            f"{t['real_time_factor']:.2f}x real time; display {t['display_fps']:.1f} frames/s"
         )
     print(f"{len(summary.logs)} trials; wrote {', '.join(map(str, summary.files)) or 'nothing'}")
     return 0
@@ -906,8 +912,19 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="S",
         help="quit after S s (wall clock)",
     )
+    p.add_argument(
+        "--timeout",
+        type=float_in(0.0, 600.0, unit=" s"),
+        default=None,
+        metavar="S",
+        help="end a reach that takes longer than S s (a timeout; default no limit)",
+    )
     _add_size(p, 640, 480, "video")
     p.set_defaults(func=cmd_teleop)
+
+    from mjassist.protocol.command import add_session_parser
+
+    add_session_parser(sub)
     return parser
 
 
