@@ -17,7 +17,10 @@ import pytest
 import mjassist as mja
 from mjassist.assistance.assist import Mode
 from mjassist.experiment.metrics import metrics
-from mjassist.teleop.session import ControlTiming, ProgressLine, _Session, candidate_labels
+from mjassist.teleop.media import ProgressLine
+from mjassist.teleop.overlay import candidate_labels
+from mjassist.teleop.session import _Session
+from mjassist.teleop.timing import ControlTiming
 from mjassist.teleop.trial import BINDINGS, TeleopTrial
 
 

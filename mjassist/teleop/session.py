@@ -1,25 +1,33 @@
 """Teleoperation in the MuJoCo viewer: a person at the keypad, assisted or not (``mjassist teleop``).
 
-A generated scene (``TrialSetup.prepare``) opens in ``mujoco.viewer.launch_passive`` from the
-``front`` camera with the candidates, their trajectories, the selected one (cyan) and the target
-(magenta) drawn into the viewer's user scene, and a text overlay (mode, trial, time, selected
-candidate, weight, target, state; the key map of ``teleop_trial``). Physics steps to the wall clock
-(the model's timestep), the assistant runs at the plan's control rate and the viewer is synced at
-``SYNC_HZ``. A trial follows ``run_trial``'s phases: the reach, then once the fingers closed (the
-assistant closes them; in manual mode the ``0`` key) the automatic lift and the verdict; then the
-hand holds until the next target, a new scene, a restart or quit.
+A generated scene (``TrialSetup.prepare``) opens in ``mujoco.viewer.launch_passive``, its free
+camera framed on the workspace, with the candidates (numbered), their trajectories, the selected
+one (cyan) and the target (magenta) drawn into the viewer's user scene (``overlay``), and a text
+overlay (mode, trial, time, selected candidate, weight, target, state; the key map of
+``teleop.trial``, top right). A trial follows ``run_trial``'s phases: the reach, then once the
+fingers closed (the assistant closes them; in manual mode the ``0`` key) the automatic lift and
+the verdict; then the hand holds until the next target, a new scene, a restart or quit (a trial
+given up before its verdict is ``abandoned``; ``timeout_s`` ends a long reach).
 
-Threads: the viewer's ``key_callback`` runs on its render thread with the viewer's mutex held, so
-it only queues the keycode; the session drains the queue on its own thread. After the viewer
-closes its thread is joined before anything else touches GL (``glfw.terminate`` at exit racing
-the viewer's own teardown crashes the process).
+Threads. Control never waits on rendering: the control thread (``_Session._control``) takes one
+control step (the keys, the assistant, ``n_sub`` physics steps, a state-log line) every control
+period of wall clock; the caller's thread (``_display``) copies the state into the viewer's own
+``MjData`` under the session's lock, updates the overlays and syncs the viewer at most ``SYNC_HZ``
+(``set_texts`` waits for the render thread to take the text, a whole software-GL frame, with the
+lock released). The viewer's ``key_callback`` runs on its render thread and only queues the
+keycode; the control thread drains the queue. A stall longer than ``MAX_LAG_S`` (a suspended
+process) drops that time rather than racing to catch up. After the viewer closes its threads are
+joined before anything else touches GL (``glfw.terminate`` at exit racing the viewer's own
+teardown crashes the process). ``timing.ControlTiming`` measures the control period and the
+real-time factor; every state-log line has its ``period_ms``, the last the session's ``timing``.
 
 GL: the viewer has its own GLFW window and context; recordings are rendered offscreen after it
-has closed, from the logged states (``render_trial``, ``record_trial``), with whatever
-``MUJOCO_GL`` names (the command line sets egl unless told otherwise; glfw and glx work too).
+has closed, from the logged states, with whatever ``MUJOCO_GL`` names (the command line sets egl
+unless told otherwise; glfw and glx work too).
 
-Recordings: trial 1 goes to the ``rerun`` / ``video`` path given, trial k >= 2 to
-``<stem>-<k><suffix>``. ``state_log``: one JSON line per control step, flushed as the session runs.
+Recordings (``media.write_media``): the state log as the session runs, then every trial's rerun
+recording, then the videos with a progress line, each recording rewritten with its video; trial
+1 goes to the ``rerun`` / ``video`` path given, trial k >= 2 to ``<stem>-<k><suffix>``.
 """
 
 from __future__ import annotations
@@ -31,24 +39,22 @@ import logging
 import math
 import os
 import queue
-import sys
 import threading
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import IO, Any
 
 import mujoco
 import numpy as np
-from numpy.typing import ArrayLike
 
 from mjassist.assistance.assist import Mode
 from mjassist.errors import InvalidArgumentError, InvalidTypeError, MjassistError
 from mjassist.experiment.setup import TrialSetup
 from mjassist.experiment.trial_log import TrialLog
-from mjassist.geometry.space import SE2
-from mjassist.scene.clutter import WORKSPACE_HALF_WIDTH_M
-from mjassist.scene.outline import body_pose
+from mjassist.teleop.media import Written, write_media
+from mjassist.teleop.overlay import PlanarOverlay, place_framed, workspace_points
+from mjassist.teleop.timing import ControlTiming
 from mjassist.teleop.trial import (
     KEYMAP,
     Action,
@@ -59,129 +65,18 @@ from mjassist.teleop.trial import (
     keymap_text,
     overlay_columns,
 )
-from mjassist.viz.render import OVERLAY_Y_M, SceneDrawer, grasp_rgba, gripper_outline
-from mjassist.viz.video import (
-    ARROW_RADIUS_M,
-    ARROW_S,
-    CANDIDATE_PX,
-    FRONT_M,
-    SELECTED_PX,
-    SELECTED_RGBA,
-    SELECTED_TRAJECTORY_PX,
-    TARGET_PX,
-    TARGET_RGBA,
-    TRAJECTORY_PX,
-    USER_RGBA,
-    path_corners,
-)
 
 log = logging.getLogger(__name__)
-
-Progress = Callable[[int, int], None]  # (frames done, frames in all)
 
 SYNC_HZ = 60.0  # viewer syncs per second (the physics catches up with the wall clock between)
 TEXT_HZ = 5.0  # overlay text updates per second (each waits for the render thread to take the last)
 MAX_LAG_S = 0.25  # further behind the wall clock than this, the session drops time instead
 DEFAULT_ASSIST = Mode.BAYES  # what the assistance key turns on in a session started in manual mode
-HELP_GRID = mujoco.mjtGridPos.mjGRID_TOPRIGHT
-# The camera keeps the top third of the window clear of the workspace: the status (top left) and
-# the key map (top right) sit there, off the hand's start and the clutter.
-HELP_TOP = 0.34
-CAMERA_ASPECT = 1.25  # the viewer's window (framed for it; wider windows show more at the sides)
-CAMERA_MARGIN = 0.08
-HAND_HEIGHT_M = 0.1  # the planar gripper's body above its TCP
-HAND_HALF_WIDTH_M = 0.06  # and its open fingers either side
-FADED_ALPHA = 0.25  # the candidates' overlays once the hand closed: the grasp itself shows
-LABEL_RGBA = (1.0, 1.0, 1.0, 1.0)  # candidates' numbers; the intended one's in the target's magenta
-LABEL_RISE_M = 0.012  # a number sits this far above its candidate's TCP
-LABEL_MERGE_M = 0.015  # candidates nearer than this share one label
+HELP_GRID = mujoco.mjtGridPos.mjGRID_TOPRIGHT  # the key map, above the workspace (``overlay.HELP_TOP``)
 
 
 class NoDisplayError(MjassistError):
     """The viewer needs a display (X11 or Wayland); none is set."""
-
-
-def draw_label(scn: mujoco.MjvScene, pos_m: ArrayLike, text: str, rgba: ArrayLike) -> None:
-    """A text label at ``pos_m`` (3,) world m in the viewer's user scene (the viewer draws
-    labels in its own font, legible at window size)."""
-    if scn.ngeom >= scn.maxgeom:
-        return
-    geom = scn.geoms[scn.ngeom]
-    mujoco.mjv_initGeom(
-        geom,
-        mujoco.mjtGeom.mjGEOM_LABEL,
-        np.zeros(3),
-        np.asarray(pos_m, float),
-        np.eye(3).ravel(),
-        np.asarray(rgba, np.float32),
-    )
-    geom.label = text
-    scn.ngeom += 1
-
-
-def candidate_labels(
-    positions_m: ArrayLike, intended: int, near_m: float = LABEL_MERGE_M
-) -> list[tuple[np.ndarray, str]]:
-    """The candidates' labels: (position (3,), text) per group of candidates whose ``positions_m``
-    (m, 3) lie within ``near_m`` of the group's first (one label "0*/4" instead of two drawn over
-    each other); a candidate's text is its index in the bank (as the logs' ``selected`` and
-    ``intended``), the intended one starred."""
-    p = np.asarray(positions_m, float).reshape(-1, 3)
-    labels, taken = [], np.zeros(len(p), bool)
-    for k in range(len(p)):
-        if taken[k]:
-            continue
-        group = np.flatnonzero(~taken & (np.linalg.norm(p - p[k], axis=1) <= near_m))
-        taken[group] = True
-        labels.append((p[k], "/".join(f"{j}*" if j == intended else str(j) for j in group)))
-    return labels
-
-
-class _Overlay:
-    """The trial's overlays in the viewer's user scene, as ``TrialRenderer`` draws them in videos:
-    every candidate with its number and trajectory once (static; faint once the hand closed),
-    then each frame the target's outline, the selected candidate highlighted and the user's
-    input arrow."""
-
-    def __init__(self, scn: mujoco.MjvScene, setup: TrialSetup) -> None:
-        self.draw, self.setup, bank = SceneDrawer(scn), setup, setup.plan.bank
-        self.outlines = [gripper_outline(g.pose, g.open_aperture_m) for g in bank.grasps]
-        self.paths = [path_corners(bank.states[k, : bank.lengths[k], :2]) for k in range(len(bank))]
-        self._draw_static(faded=False)
-
-    def _draw_static(self, *, faded: bool) -> None:
-        scn, bank, intended = self.draw.scn, self.setup.plan.bank, self.setup.intended
-        scn.ngeom = 0
-        for k, (outline, path) in enumerate(zip(self.outlines, self.paths, strict=True)):
-            rgba = np.array(grasp_rgba(bank.grasps[k], k, len(bank)), float)
-            rgba[3] *= FADED_ALPHA if faded else 1.0
-            self.draw.draw_polyline(path, (*rgba[:3], 0.5 * rgba[3]), TRAJECTORY_PX)
-            for line in outline:
-                self.draw.draw_polyline(line, rgba, CANDIDATE_PX)
-        if not faded:
-            poses = np.array([g.pose for g in bank.grasps]).reshape(-1, 3)
-            at = np.column_stack([poses[:, 0], np.full(len(poses), OVERLAY_Y_M - 2 * FRONT_M), poses[:, 1]])
-            for pos, text in candidate_labels(at + np.array([0.0, 0.0, LABEL_RISE_M]), intended):
-                draw_label(scn, pos, text, TARGET_RGBA if "*" in text else LABEL_RGBA)
-        self.n_static, self.faded = scn.ngeom, faded
-
-    def update(self, trial: TeleopTrial, data: mujoco.MjData) -> None:
-        """Redraw the dynamic overlays of ``trial`` on its state copied into ``data``."""
-        d, setup = self.draw, trial.setup
-        if setup is not self.setup or (trial.phase != "reach") != self.faded:
-            self.setup = setup  # the next target: the same scene and bank, another intended
-            self._draw_static(faded=trial.phase != "reach")
-        d.scn.ngeom = self.n_static
-        obj = setup.scene.objects[setup.target_object]
-        d.draw_polyline(obj.outline_world(body_pose(data, obj.body_id)), TARGET_RGBA, TARGET_PX, closed=True)
-        front = OVERLAY_Y_M - FRONT_M
-        if 0 <= trial.selected < len(self.paths):
-            d.draw_polyline(self.paths[trial.selected], SELECTED_RGBA, SELECTED_TRAJECTORY_PX, y_m=front)
-            for line in self.outlines[trial.selected]:
-                d.draw_polyline(line, SELECTED_RGBA, SELECTED_PX, y_m=front)
-        if np.hypot(*trial.user) > 1e-9:
-            tcp = SE2.translation(trial.grip.tcp_pose(data))
-            d.draw_arrow(tcp, tcp + ARROW_S * trial.user, USER_RGBA, ARROW_RADIUS_M, y_m=front - FRONT_M)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -192,47 +87,6 @@ class TeleopSummary:
     logs: tuple[TrialLog, ...]
     files: tuple[Path, ...]
     timing: Mapping[str, float] = dataclasses.field(default_factory=dict)
-
-
-class ControlTiming:
-    """The control loop's wall-clock record: the period between consecutive control steps and
-    the trial time they advanced, for the state log and the session's summary."""
-
-    def __init__(self, dt_s: float) -> None:
-        self.dt_s, self.periods_s, self.dropped_s = dt_s, list[float](), 0.0
-        self.frames, self.display_s = 0, 0.0  # frames drawn, and the wall time the display ran
-        self._last: float | None = None
-
-    def tick(self, wall_s: float) -> float:
-        """A control step at ``wall_s`` (perf_counter s); returns the period since the last, s
-        (NaN for the first after a pause)."""
-        period = math.nan if self._last is None else wall_s - self._last
-        if self._last is not None:
-            self.periods_s.append(period)
-        self._last = wall_s
-        return period
-
-    def pause(self) -> None:
-        """The loop stops (a new scene, quit): the next step starts a new run of periods."""
-        self._last = None
-
-    def summary(self) -> dict[str, float]:
-        """p50 / p99 / max of the control period (ms, against the plan's ``target_ms``) and the
-        real-time factor: trial time advanced over the wall time it took."""
-        p = np.array(self.periods_s)
-        if len(p) == 0:
-            return {"control_steps": 0}
-        return {
-            "control_steps": len(p) + 1,
-            "control_period_target_ms": 1e3 * self.dt_s,
-            "control_period_p50_ms": float(1e3 * np.percentile(p, 50)),
-            "control_period_p99_ms": float(1e3 * np.percentile(p, 99)),
-            "control_period_max_ms": float(1e3 * p.max()),
-            "real_time_factor": float(len(p) * self.dt_s / p.sum()),
-            "dropped_s": float(self.dropped_s),
-            "display_frames": self.frames,
-            "display_fps": self.frames / self.display_s if self.display_s > 0 else math.nan,
-        }
 
 
 class _Session:
@@ -512,27 +366,15 @@ class _Session:
             self.setup, self.data, self.assist_mode, assisted=self.assisted, timeout_s=self.timeout_s
         )
 
-    def _new_overlay(self, scn: mujoco.MjvScene) -> _Overlay:
-        return _Overlay(scn, self.setup)
+    def _new_overlay(self, scn: mujoco.MjvScene) -> PlanarOverlay:
+        return PlanarOverlay(scn, self.setup)
 
     def _place_camera(self, cam: mujoco.MjvCamera) -> None:
         """A level free camera looking along +y at the plane, framed on the workspace (every
         object, candidate and the hand at its start) below the top ``HELP_TOP`` of the window,
         where the status and the key map sit."""
-        from mjassist.viz.spatial_video import framing_camera
-
-        framed = framing_camera(
-            _workspace_points(self.setup),
-            azimuth_deg=90.0,
-            elevation_deg=0.0,
-            fovy_deg=float(self.setup.scene.model.vis.global_.fovy),
-            aspect=CAMERA_ASPECT,
-            top_reserved=HELP_TOP,
-            margin=CAMERA_MARGIN,
-        )
-        cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-        cam.lookat[:], cam.distance = framed.lookat, framed.distance
-        cam.azimuth, cam.elevation = framed.azimuth, framed.elevation
+        fovy = float(self.setup.scene.model.vis.global_.fovy)
+        place_framed(cam, workspace_points(self.setup), azimuth_deg=90.0, elevation_deg=0.0, fovy_deg=fovy)
 
     def _prepare_scene(self, seed: int) -> TrialSetup:
         """The setup the new-scene key opens (on the next seed)."""
@@ -559,22 +401,6 @@ class _Session:
         return render_trial(trial_log, path, width=width, height=height, progress=progress)
 
 
-def _workspace_points(setup: TrialSetup) -> np.ndarray:
-    """(k, 3) world points the planar viewer frames: the clutter's whole width, the objects'
-    outlines where they settled, every candidate's open-hand outline and the hand at its start
-    (with its body above the TCP)."""
-    scene = setup.scene
-    data = scene.new_data()
-    xz = [obj.outline_world(body_pose(data, obj.body_id)) for obj in scene.objects]
-    xz += [line for g in setup.plan.bank.grasps for line in gripper_outline(g.pose, g.open_aperture_m)]
-    x, z, _ = scene.gripper.tcp_pose(data)
-    xz.append(np.array([[x, z], [x, z + HAND_HEIGHT_M]]))
-    edge = WORKSPACE_HALF_WIDTH_M + HAND_HALF_WIDTH_M  # where props may lie, and the hand reaching them
-    xz.append(np.array([[-edge, 0.0], [edge, 0.0]]))
-    points = np.concatenate(xz)
-    return np.column_stack([points[:, 0], np.zeros(len(points)), points[:, 1]])
-
-
 def _text(left: str, right: str, grid: int = mujoco.mjtGridPos.mjGRID_TOPLEFT) -> tuple[int, int, str, str]:
     return (int(mujoco.mjtFont.mjFONT_NORMAL), int(grid), left, right)
 
@@ -595,10 +421,6 @@ def _prepare(seed: int, n_objects: int, scene: Path | None, target: int | None =
     from mjassist.scene.scene import Scene
 
     return TrialSetup.prepare(seed, target=target, scene=Scene.from_mjcf(scene))
-
-
-def _numbered(path: Path, k: int) -> Path:
-    return path if k == 1 else path.with_name(f"{path.stem}-{k}{path.suffix}")
 
 
 def _check_options(
@@ -655,79 +477,11 @@ def _run_session(
             Path(state_log).parent.mkdir(parents=True, exist_ok=True)
             session.state_log = stack.enter_context(Path(state_log).open("w"))
         session.run()
-    files = _Written(on_written)
+    files = Written(on_written)
     if state_log is not None:
         files.append(Path(state_log))
     write_media(session, session.logs, files, rerun=rerun, video=video, width=width, height=height)
     return TeleopSummary(tuple(session.logs), tuple(files), session.timing.summary())
-
-
-class _Written(list[Path]):
-    """The files written so far, each also told to ``on_written`` as it is complete (a caller
-    interrupted later still knows what is whole)."""
-
-    def __init__(self, on_written: Callable[[Path], object] | None) -> None:
-        super().__init__()
-        self.on_written = on_written
-
-    def append(self, path: Path) -> None:
-        super().append(path)
-        if self.on_written is not None:
-            self.on_written(path)
-
-
-def write_media(
-    session: _Session,
-    logs: Sequence[TrialLog],
-    files: list[Path],
-    *,
-    rerun: str | Path | None,
-    video: str | Path | None,
-    width: int,
-    height: int,
-    recorded: bool = False,
-) -> None:
-    """Trial k's recording at ``<rerun stem>-<k>`` (k >= 2), then its video; ``files`` gets each
-    path as it is complete (so a caller that catches an interrupt knows what is whole).
-    ``recorded``: the recordings were written before; only rewrite them with their videos."""
-    recordings = []
-    for k, trial_log in enumerate(logs, 1):
-        if rerun is not None:
-            path = _numbered(Path(rerun), k)
-            recordings.append(path if recorded else session.record(trial_log, path))
-            if not recorded:
-                files.append(path)
-    if video is None:
-        return
-    for k, trial_log in enumerate(logs, 1):
-        bar = ProgressLine(f"video {k} of {len(logs)}", session.echo)
-        path = session.render(trial_log, _numbered(Path(video), k), width=width, height=height, progress=bar)
-        files.append(path)
-        if recordings:  # the recording again, now with its video on the timeline
-            session.record(trial_log, recordings[k - 1], video=path)
-
-
-class ProgressLine:
-    """A progress callback (done, total) that shows ``label`` with a bar: redrawn in place on a
-    terminal, in a few lines through ``echo`` otherwise."""
-
-    WIDTH = 30
-
-    def __init__(self, label: str, echo: Callable[[str], None], stream: IO[str] | None = None) -> None:
-        self.label, self.echo, self.stream = label, echo, stream if stream is not None else sys.stderr
-        self.tty, self._shown = self.stream.isatty(), -1
-
-    def __call__(self, done: int, total: int) -> None:
-        share = done / total if total else 1.0
-        if self.tty:
-            bar = "#" * round(self.WIDTH * share)
-            self.stream.write(f"\r{self.label} [{bar:<{self.WIDTH}}] {done}/{total} frames")
-            if done >= total:
-                self.stream.write("\n")
-            self.stream.flush()
-        elif int(4 * share) > self._shown:  # 0 %, 25 %, 50 %, 75 %, 100 %
-            self._shown = int(4 * share)
-            self.echo(f"{self.label}: {done}/{total} frames")
 
 
 def _check_delay(display_delay_s: object) -> float:

@@ -41,18 +41,9 @@ from mjassist.experiment.trial_log import TrialLog
 from mjassist.geometry import se3
 from mjassist.names import Mode
 from mjassist.scene.spatial_scene import SpatialScene
-from mjassist.teleop.session import (
-    FADED_ALPHA,
-    HELP_TOP,
-    LABEL_RGBA,
-    Progress,
-    TeleopSummary,
-    _check_options,
-    _run_session,
-    _Session,
-    candidate_labels,
-    draw_label,
-)
+from mjassist.teleop.media import Progress
+from mjassist.teleop.overlay import FADED_ALPHA, LABEL_RGBA, candidate_labels, draw_label, place_framed
+from mjassist.teleop.session import TeleopSummary, _check_options, _run_session, _Session
 from mjassist.teleop.spatial_trial import (
     SPATIAL_KEYMAP,
     SpatialHeldKeys,
@@ -69,13 +60,11 @@ from mjassist.viz.spatial_video import (
     SELECTED_TRAJECTORY_PX,
     TRAJECTORY_PX,
     _corners,
-    framing_camera,
 )
 from mjassist.viz.video import ARROW_S, SELECTED_RGBA, TARGET_PX, TARGET_RGBA, USER_RGBA
 
 CAMERA_AZIMUTH_DEG = 90.0  # looking along +y: the user's view across the table
 CAMERA_ELEVATION_DEG = -50.0
-CAMERA_ASPECT = 4.0 / 3.0  # framed for a 4:3 window (wider windows show more at the sides)
 LABEL_RISE_M = 0.02  # a number sits this far above its candidate's TCP
 CAMERA_MARGIN = 0.12  # of each half-frame kept clear around the framed content
 # The viewer's shadows off: under software GL (Xvfb, llvmpipe) they double a frame's time (about
@@ -187,18 +176,14 @@ class _SpatialSession(_Session):
 
     def _place_camera(self, cam: mujoco.MjvCamera) -> None:
         assert isinstance(self.setup, SpatialTrialSetup)
-        framed = framing_camera(
+        place_framed(
+            cam,
             _view_points(self.setup),
             azimuth_deg=CAMERA_AZIMUTH_DEG,
             elevation_deg=CAMERA_ELEVATION_DEG,
             fovy_deg=float(self.setup.scene.model.vis.global_.fovy),
-            aspect=CAMERA_ASPECT,
-            top_reserved=HELP_TOP,
             margin=CAMERA_MARGIN,
         )
-        cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-        cam.lookat[:], cam.distance = framed.lookat, framed.distance
-        cam.azimuth, cam.elevation = framed.azimuth, framed.elevation
 
     def _prepare_scene(self, seed: int) -> SpatialTrialSetup:
         return _prepare_spatial(seed, self.n_objects, self.scene_file)

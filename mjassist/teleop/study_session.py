@@ -35,7 +35,8 @@ from mjassist.names import Mode
 from mjassist.protocol.questionnaires import Answer, Item, Questionnaire, ask_in_terminal, parse_answer
 from mjassist.protocol.runner import SessionResult, run_participant
 from mjassist.protocol.schedule import Schedule, TrialSpec
-from mjassist.teleop.session import _check_options, _prepare, _Session, write_media
+from mjassist.teleop.media import write_media
+from mjassist.teleop.session import _check_options, _prepare, _Session
 
 ENTER = (257, 335)  # Return, KP_Enter
 ERASE = (259, 261, 330)  # Backspace, Delete, KP_Decimal
