@@ -230,7 +230,9 @@ def test_video_asset_and_one_frame_reference_per_frame(log: TrialLog, video: Pat
     assert not any(p.startswith("/camera") for p in [*back.static, *back.temporal])
     plain = record_trial(log, tmp_path / "plain.rrd")
     added = (tmp_path / "video.rrd").stat().st_size - plain.stat().st_size
-    assert added < 2 * video.stat().st_size  # the MP4 itself, not decoded frames (1.6 MB here)
+    # The MP4 itself and a few bytes a frame reference, not decoded frames (1.6 MB here); the
+    # references' share is fixed, so the bound is not a multiple of an MP4 that may be small.
+    assert added < video.stat().st_size + 32 * 1024
 
 
 def test_rewriting_with_the_video_replaces_the_file(log: TrialLog, video: Path, tmp_path: Path) -> None:
