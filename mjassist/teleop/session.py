@@ -381,10 +381,11 @@ class _Session:
         return _prepare(seed, self.n_objects, self.scene_file)
 
     def record(self, trial_log: TrialLog, path: Path, *, video: Path | None = None) -> Path:
-        """Write ``trial_log``'s rerun recording (with its ``video`` on the timeline, if given)."""
-        from mjassist.viz.recording import record_trial
+        """Write ``trial_log``'s rerun recording (with its ``video`` on the timeline, if given),
+        in the log's world."""
+        from mjassist.viz.trial_media import write_trial_recording
 
-        return record_trial(trial_log, path, video=video)
+        return write_trial_recording(trial_log, path, video=video)
 
     def render(
         self,
@@ -395,10 +396,11 @@ class _Session:
         height: int,
         progress: Callable[[int, int], None],
     ) -> Path:
-        """Write ``trial_log``'s video, calling ``progress(done, total)`` as frames are done."""
-        from mjassist.viz.video import render_trial
+        """Write ``trial_log``'s video in the log's world, calling ``progress(done, total)`` as
+        frames are done."""
+        from mjassist.viz.trial_media import write_trial_video
 
-        return render_trial(trial_log, path, width=width, height=height, progress=progress)
+        return write_trial_video(trial_log, path, width=width, height=height, progress=progress)
 
 
 def _text(left: str, right: str, grid: int = mujoco.mjtGridPos.mjGRID_TOPLEFT) -> tuple[int, int, str, str]:

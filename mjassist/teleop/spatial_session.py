@@ -17,8 +17,8 @@ it the spatial world's parts through its hooks:
   current pose), the selected candidate's trajectory (thick cyan) and open hand (translucent cyan),
   and the user's velocity as a red arrow at the TCP (``ARROW_S`` s of motion), as
   ``spatial_video`` draws them; the viewer's shadows off (``SHADOWS``; its S key toggles them);
-- the recordings after the viewer closed: ``spatial_video.render_spatial_trial`` and
-  ``spatial_recording.record_spatial_trial``.
+- the recordings after the viewer closed: the planar session's writers, which dispatch on the
+  log's world (``trial_media``: ``render_spatial_trial``, ``record_spatial_trial``).
 
 State log: one JSON line per control step, as the planar session's, with the spatial record
 (``SpatialTeleopTrial._record``: ``tcp`` (7,), ``key`` the direction digit, ``vertical``, ``code``,
@@ -37,11 +37,9 @@ import numpy as np
 from mjassist.arrays import FloatArray
 from mjassist.assistance.spatial_trajectory import SpatialTrajectoryBank
 from mjassist.experiment.spatial_setup import DEFAULT_SPATIAL_OBJECTS, SpatialTrialSetup
-from mjassist.experiment.trial_log import TrialLog
 from mjassist.geometry import se3
 from mjassist.names import Mode
 from mjassist.scene.spatial_scene import SpatialScene
-from mjassist.teleop.media import Progress
 from mjassist.teleop.overlay import FADED_ALPHA, LABEL_RGBA, candidate_labels, draw_label, place_framed
 from mjassist.teleop.session import TeleopSummary, _check_options, _run_session, _Session
 from mjassist.teleop.spatial_trial import (
@@ -187,24 +185,6 @@ class _SpatialSession(_Session):
 
     def _prepare_scene(self, seed: int) -> SpatialTrialSetup:
         return _prepare_spatial(seed, self.n_objects, self.scene_file)
-
-    def record(self, trial_log: TrialLog, path: Path, *, video: Path | None = None) -> Path:
-        from mjassist.viz.spatial_recording import record_spatial_trial
-
-        return Path(record_spatial_trial(trial_log, path, video=video))
-
-    def render(
-        self,
-        trial_log: TrialLog,
-        path: Path,
-        *,
-        width: int,
-        height: int,
-        progress: Progress,
-    ) -> Path:
-        from mjassist.viz.spatial_video import render_spatial_trial
-
-        return render_spatial_trial(trial_log, path, width=width, height=height, progress=progress)
 
 
 def _prepare_spatial(

@@ -62,7 +62,6 @@ from mjassist.scene.spatial_scene import SpatialScene
 from mjassist.viz.render import (
     SceneRenderer,
     TextPanel,
-    check_view,
     grasp_rgba,
     spatial_hand_boxes,
 )
@@ -78,6 +77,7 @@ from mjassist.viz.video import (
     _check_int,
     _check_path,
     _check_step,
+    check_trial_camera,
     draw_number,
     event_label,
     first_close_s,
@@ -335,16 +335,7 @@ def check_spatial_camera(
     log: TrialLog, camera: object, width: object, height: object
 ) -> str | mujoco.MjvCamera:
     """The spatial trial's camera: ``trial_camera`` for None, else ``camera`` checked."""
-    if camera is not None and not isinstance(camera, str | mujoco.MjvCamera):
-        raise InvalidTypeError(
-            f"camera must be None (framed on the trial), a camera name (str) or a mujoco.MjvCamera; "
-            f"got {type(camera).__name__}"
-        )
-    w, h = _check_int("width", width), _check_int("height", height)
-    if camera is None:
-        check_view(log.scene, w, h, "overview")  # the size, before the framing is worked out
-        camera = trial_camera(log, width=w, height=h)
-    return check_view(log.scene, w, h, camera)
+    return check_trial_camera(log, camera, width, height, default="overview", frame=trial_camera)
 
 
 def trial_camera(log: TrialLog, *, width: int, height: int, panel: bool = True) -> mujoco.MjvCamera:

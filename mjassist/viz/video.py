@@ -520,6 +520,21 @@ def _check_log(log: object) -> None:
 
 def _check_camera(log: TrialLog, camera: object, width: object, height: object) -> str | mujoco.MjvCamera:
     """The planar trial's camera: ``planar_trial_camera`` for None, else ``camera`` checked."""
+    return check_trial_camera(log, camera, width, height, default="front", frame=planar_trial_camera)
+
+
+def check_trial_camera(
+    log: TrialLog,
+    camera: object,
+    width: object,
+    height: object,
+    *,
+    default: str,
+    frame: Callable[..., mujoco.MjvCamera],
+) -> str | mujoco.MjvCamera:
+    """``camera`` checked for a ``width`` x ``height`` view of ``log``'s scene; for None the
+    framing ``frame(log, width=, height=)`` (the size checked first on the model's ``default``
+    camera, before the framing is worked out). Either world's."""
     if camera is not None and not isinstance(camera, str | mujoco.MjvCamera):
         raise InvalidTypeError(
             f"camera must be None (framed on the trial), a camera name (str) or a mujoco.MjvCamera; "
@@ -527,8 +542,8 @@ def _check_camera(log: TrialLog, camera: object, width: object, height: object) 
         )
     w, h = _check_int("width", width), _check_int("height", height)
     if camera is None:
-        check_view(log.scene, w, h, "front")  # the size, before the framing is worked out
-        camera = planar_trial_camera(log, width=w, height=h)
+        check_view(log.scene, w, h, default)
+        camera = frame(log, width=w, height=h)
     return check_view(log.scene, w, h, camera)
 
 
