@@ -31,6 +31,7 @@ from mjassist.names import (
     MAX_OBJECTS,
     MODES,
     OPERATORS,
+    ROBOTS,
     SPLITS,
     SWEEP_PARAMETERS,
     WORLDS,
@@ -151,6 +152,13 @@ def _add_world(p: argparse.ArgumentParser) -> None:
         default="planar",
         help="planar: the paper's x-z plane (default); spatial: SE(3) over a table, with depth cameras",
     )
+    p.add_argument(
+        "--robot",
+        choices=ROBOTS,
+        default="floating",
+        help="with --world spatial, what carries the gripper: floating (default: free in space) or "
+        "jaco (the Kinova Jaco arm, driven through inverse kinematics; see docs/arm.md)",
+    )
 
 
 def _add_scene_source(p: argparse.ArgumentParser, *, seed: int = 0, objects: int = 8) -> None:
@@ -266,9 +274,10 @@ def load_scene(args: argparse.Namespace):  # type: ignore[no-untyped-def]
     from mjassist.scene.worlds import generate_scene
     from mjassist.scene.worlds import load_scene as load
 
+    robot = getattr(args, "robot", "floating")
     if args.scene is not None:
-        return load(args.scene, world=args.world)
-    return generate_scene(args.seed, args.objects, world=args.world)
+        return load(args.scene, world=args.world, robot=robot)
+    return generate_scene(args.seed, args.objects, world=args.world, robot=robot)
 
 
 def _planar_only(args: argparse.Namespace) -> None:
@@ -454,7 +463,7 @@ def cmd_trial(args: argparse.Namespace, outputs: Outputs) -> int:
     if args.video:
         _even_size(args)
     out = check_out_dir(args.out if args.out is not None else Path(f"out/{args.command}"))
-    stages = trial_world(args.world)
+    stages = trial_world(args.world, args.robot)
     if args.scene is not None:
         setup = stages.prepare(args.seed, target=args.target, scene=load_scene(args))
     else:
@@ -543,6 +552,7 @@ def cmd_study(args: argparse.Namespace, outputs: Outputs) -> int:
         scene_file=str(args.scene.resolve()) if args.scene is not None else None,
         bank=args.bank,
         world=args.world,
+        robot=args.robot,
     )
     files = ("study.json", "trials.csv", "summary.json", "accuracy.png", "time.png")
     summary, out, _ = _run_rows(
@@ -572,6 +582,7 @@ def cmd_evaluate(args: argparse.Namespace, outputs: Outputs) -> int:
         timeout_s=args.timeout,
         seed=args.seed,
         world=args.world,
+        robot=args.robot,
     )
     files = ("evaluation.json", "trials.csv", "summary.json", "report.md")
     summary, out, took_s = _run_rows(
@@ -942,6 +953,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     outputs = Outputs()
     prefix = f"mjassist {args.command}"
     try:
+        if getattr(args, "robot", "floating") != "floating":
+            from mjassist.names import check_robot
+
+            check_robot(args.world, args.robot)
         return int(args.func(args, outputs))
     except MjassistError as err:
         print(f"{prefix}: error: {_one_line(err)}", file=sys.stderr)

@@ -7,8 +7,21 @@ act on a choice import them from here, so the parser and the library cannot disa
 from __future__ import annotations
 
 from enum import StrEnum
+from typing import TypeVar
 
 from mjassist.errors import InvalidArgumentError
+
+_Choice = TypeVar("_Choice", bound=StrEnum)
+
+
+def _parse(kind: type[_Choice], value: object, what: str) -> _Choice:
+    """``value`` as one of ``kind``; InvalidArgumentError listing the valid otherwise."""
+    try:
+        return kind(value)  # type: ignore[arg-type]  # any value: a bad one is the error below
+    except ValueError:
+        raise InvalidArgumentError(
+            f"unknown {what} {value!r:.80}; choose one of {[c.value for c in kind]}"
+        ) from None
 
 
 class Mode(StrEnum):
@@ -24,12 +37,7 @@ class Mode(StrEnum):
     @classmethod
     def parse(cls, value: object) -> Mode:
         """``value`` as a Mode; an unknown one raises InvalidArgumentError listing the valid."""
-        try:
-            return cls(value)  # type: ignore[arg-type]  # any value: a bad one is the error below
-        except ValueError:
-            raise InvalidArgumentError(
-                f"unknown mode {value!r:.80}; choose one of {[m.value for m in cls]}"
-            ) from None
+        return _parse(cls, value, "mode")
 
 
 class Bank(StrEnum):
@@ -59,15 +67,35 @@ class World(StrEnum):
     @classmethod
     def parse(cls, value: object) -> World:
         """``value`` as a World; an unknown one raises InvalidArgumentError listing the valid."""
-        try:
-            return cls(value)  # type: ignore[arg-type]  # any value: a bad one is the error below
-        except ValueError:
-            raise InvalidArgumentError(
-                f"unknown world {value!r:.80}; choose one of {[w.value for w in cls]}"
-            ) from None
+        return _parse(cls, value, "world")
+
+
+class Robot(StrEnum):
+    """What carries the spatial gripper: nothing (free-floating, driven through a mocap weld) or
+    the Kinova Jaco arm shipped with dm_control (driven through inverse kinematics)."""
+
+    FLOATING = "floating"
+    JACO = "jaco"
+
+    @classmethod
+    def parse(cls, value: object) -> Robot:
+        """``value`` as a Robot; an unknown one raises InvalidArgumentError listing the valid."""
+        return _parse(cls, value, "robot")
+
+
+def check_robot(world: World | str, robot: Robot | str) -> Robot:
+    """``robot`` parsed, and refused in a world that has no room for it (the arm is spatial)."""
+    kind, carrier = World.parse(world), Robot.parse(robot)
+    if kind is World.PLANAR and carrier is not Robot.FLOATING:
+        raise InvalidArgumentError(
+            f"robot {carrier.value!r} needs the spatial world (--world spatial); the planar world has "
+            "only its own gripper"
+        )
+    return carrier
 
 
 WORLDS = tuple(w.value for w in World)
+ROBOTS = tuple(r.value for r in Robot)
 MODES = tuple(m.value for m in Mode)
 OPERATORS = ("participant", "scripted", "noisy", "laggy", "switching")
 DEFAULT_MODES = ("manual", "paper", "bayes")  # bayes: the best assisted mode in the study

@@ -8,7 +8,9 @@ Poses are (7,) = (x, y, z, qw, qx, qy, qz) in the world (m, unit quaternion with
 from __future__ import annotations
 
 import copy
+from typing import TYPE_CHECKING
 
+import mujoco as mj
 import numpy as np
 from dm_control import mujoco
 from dm_control.mujoco import wrapper
@@ -23,6 +25,9 @@ from mjassist.hands.spatial_hand import SpatialHand
 from mjassist.scene.spatial_scene import SpatialScene
 
 from .planar_physics import TARGET_RGBA, TIP_SUCCESS_RGBA
+
+if TYPE_CHECKING:
+    from mjassist.hands.jaco import JacoIndex
 
 __all__ = ["PAD_MATERIAL", "TARGET_RGBA", "TIP_SUCCESS_RGBA", "Physics"]
 
@@ -43,7 +48,7 @@ class Physics(mujoco.Physics):
         self.after_reset()
 
     @property
-    def gripper(self) -> SpatialGripperIndex:
+    def gripper(self) -> SpatialGripperIndex | JacoIndex:
         """The gripper's addresses in the loaded model (read from it before any scene is loaded)."""
         if getattr(self, "_gripper", None) is None:
             self._gripper = SpatialGripperIndex.from_model(self.model.ptr)
@@ -62,7 +67,12 @@ class Physics(mujoco.Physics):
 
     def tcp_velocity(self) -> FloatArray:
         """(6,) the TCP's linear (m/s) and angular (rad/s) velocity, both in the world frame."""
-        adr = self.gripper.free_dof_adr
+        grip = self.gripper
+        if not isinstance(grip, SpatialGripperIndex):  # on the arm: the TCP site's velocity
+            out = np.zeros(6)
+            mj.mj_objectVelocity(self.model.ptr, self.data.ptr, mj.mjtObj.mjOBJ_SITE, grip.tcp_site, out, 0)
+            return np.concatenate([out[3:], out[:3]])  # MuJoCo gives (angular, linear)
+        adr = grip.free_dof_adr
         qvel = np.array(self.data.qvel[adr : adr + 6], dtype=np.float64)
         # A free joint's angular velocity is in the body frame: turn it into the world's.
         qvel[3:] = se3.quat_rotate(self.tcp_pose()[3:], qvel[3:])
@@ -76,10 +86,10 @@ class Physics(mujoco.Physics):
         """(4,) the orientation the gripper's mocap target holds now (the commanded one)."""
         return self.gripper.target_pose(self.data.ptr)[3:]
 
-    def apply_targets(self, targets: ArrayLike, dt_s: float) -> None:
+    def apply_targets(self, targets: ArrayLike, dt_s: float) -> bool:
         """Command the gripper for the next ``dt_s`` s from (8,) targets (vx, vy, vz m/s, qw, qx,
-        qy, qz, aperture m): its command law (``SpatialGripperIndex.command``), as trials do."""
-        apply_targets(self.gripper, self.model.ptr, self.data.ptr, targets, dt_s)
+        qy, qz, aperture m): its embodiment's command law, as trials do; False if an arm fell short."""
+        return apply_targets(self.gripper, self.model.ptr, self.data.ptr, targets, dt_s)
 
     def object_poses(self, names: list[str]) -> FloatArray:
         """(n, 7) world poses of the named objects' bodies, qw >= 0."""

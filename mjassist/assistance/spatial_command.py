@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -17,6 +18,9 @@ from mjassist.checks import real_array
 from mjassist.errors import InvalidArgumentError
 from mjassist.hands.spatial import SpatialGripperIndex
 from mjassist.hands.spatial_hand import SpatialHand, shipped_spatial_hand
+
+if TYPE_CHECKING:
+    from mjassist.hands.jaco import JacoIndex
 
 MAX_TURN_RATE_RAD_S = 100.0
 
@@ -61,22 +65,29 @@ class SpatialCommand:
         return np.concatenate([self.velocity, self.quaternion, [self.aperture_m]])
 
     def apply(
-        self, index: SpatialGripperIndex, model: mujoco.MjModel, data: mujoco.MjData, dt_s: float
-    ) -> None:
-        """Set the gripper's mocap target and aperture ctrl for the next ``dt_s`` s."""
-        apply_targets(index, model, data, self.targets, dt_s)
+        self, index: SpatialGripperIndex | JacoIndex, model: mujoco.MjModel, data: mujoco.MjData, dt_s: float
+    ) -> bool:
+        """Set the embodiment's targets (the floating gripper's mocap target, or the arm's joint
+        servos) and the aperture ctrl for the next ``dt_s`` s; False if an arm fell short."""
+        return apply_targets(index, model, data, self.targets, dt_s)
 
 
 def apply_targets(
-    index: SpatialGripperIndex, model: mujoco.MjModel, data: mujoco.MjData, targets: ArrayLike, dt_s: float
-) -> None:
-    """``SpatialCommand.apply`` from a (8,) targets row (as logs and replays hold them)."""
+    index: SpatialGripperIndex | JacoIndex,
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    targets: ArrayLike,
+    dt_s: float,
+) -> bool:
+    """``SpatialCommand.apply`` from a (8,) targets row (as logs and replays hold them), through
+    either embodiment's command law; False if an arm could not follow (``JacoIndex.command``)."""
     t = np.asarray(targets, dtype=np.float64)
     if t.shape != (8,) or not np.all(np.isfinite(t)):
         raise InvalidArgumentError(f"targets must be 8 finite numbers (v (3), q (4), aperture); got {t}")
-    index.command(
+    reached = index.command(
         model, data, velocity_world_mps=t[:3], quat_target=t[3:7], aperture_m=float(t[7]), dt_s=dt_s
     )
+    return bool(reached)
 
 
 def integrate_world_rate(q: FloatArray, rate_rad_s: FloatArray, dt_s: float) -> FloatArray:

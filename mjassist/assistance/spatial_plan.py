@@ -143,7 +143,7 @@ def plan_spatial_assistance(
     for i, c in enumerate(cands):
         if not isinstance(c, SpatialGraspCandidate):
             raise InvalidTypeError(f"grasps[{i}] must be a SpatialGraspCandidate; got {type(c).__name__}")
-    start = scene.gripper.tcp_pose(scene.new_data()) if start_pose is None else np.asarray(start_pose, float)
+    start = scene.floating.tcp_pose(scene.new_data()) if start_pose is None else np.asarray(start_pose, float)
     if start.shape == (7,):
         cands = [nearer_twin(c, start[3:]) for c in cands]
     bank, rejections = plan_spatial_trajectories(
@@ -156,5 +156,5 @@ def plan_spatial_assistance(
     )
     guard = None
     if obstacles_m is not None:
-        guard = ClearanceGuard(obstacles_m, HandBoxes(scene.model, scene.gripper))
+        guard = ClearanceGuard(obstacles_m, HandBoxes(scene.model, scene.floating))
     return SpatialAssistancePlan(bank, solve_gains(schedule, dt_s, bank.poses.shape[1]), rejections, guard)

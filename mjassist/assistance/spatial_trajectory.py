@@ -206,8 +206,8 @@ class _Planner:
 
     def _what_hit(self, pose: FloatArray, aperture_m: float) -> str:
         """'<gripper geom> into <object or geom>' of the deepest contact (one extra MuJoCo call)."""
-        model, data, gripper = self.scene.model, self._data, self.scene.gripper.geom_ids
-        self.scene.gripper.set_pose(data, pose, aperture_m)
+        model, data, gripper = self.scene.model, self._data, self.scene.floating.geom_ids
+        self.scene.floating.set_pose(data, pose, aperture_m)
         mujoco.mj_fwdPosition(model, data)
         g1, g2 = data.contact.geom1[: data.ncon], data.contact.geom2[: data.ncon]
         ours = np.flatnonzero(np.isin(g1, gripper) ^ np.isin(g2, gripper))
@@ -243,7 +243,7 @@ def _hand_points(scene: SpatialScene) -> tuple[FloatArray, FloatArray]:
     the closed end of their range (box corners; a bounding sphere's cube for other shapes), and
     per point (k,) -1 / +1 for the left / right finger (which moves by -/+ half the aperture's
     change along x) or 0 for the palm."""
-    model, g = scene.model, scene.gripper
+    model, g = scene.model, scene.floating
     data = mujoco.MjData(model)
     g.set_pose(data, se3.identity(), g.aperture_range_m[0])
     mujoco.mj_kinematics(model, data)
@@ -297,7 +297,7 @@ def _start(scene: SpatialScene, start_pose: object, start_aperture_m: object) ->
     settled state."""
     settled = scene.new_data()
     if start_pose is None:
-        start = scene.gripper.tcp_pose(settled)
+        start = scene.floating.tcp_pose(settled)
     else:
         want = "7 finite numbers (x, y, z, qw, qx, qy, qz)"
         start = np.array(real_array(start_pose, "start_pose", (7,), want))
@@ -312,7 +312,7 @@ def _start(scene: SpatialScene, start_pose: object, start_aperture_m: object) ->
         start[3:] = se3.quat_normalize(start[3:])
     lo, hi = scene.hand.aperture_range_m
     if start_aperture_m is None:
-        return start, float(np.clip(scene.gripper.aperture(settled), lo, hi))
+        return start, float(np.clip(scene.floating.aperture(settled), lo, hi))
     return start, _real("start_aperture_m", start_aperture_m, lo, hi, unit="m")
 
 

@@ -41,7 +41,9 @@ from mjassist.names import (
     MODES,
     Bank,
     Mode,
+    Robot,
     World,
+    check_robot,
 )
 
 CONFIG_FILE = "evaluation.json"
@@ -88,9 +90,11 @@ class EvaluationConfig:
     timeout_s: float = 20.0
     seed: int = 0
     world: str = World.PLANAR.value
+    robot: str = Robot.FLOATING.value
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "world", World.parse(self.world).value)
+        object.__setattr__(self, "robot", check_robot(self.world, self.robot).value)
         _int("scenes", self.scenes, 1, MAX_SCENES)
         _int("n_objects", self.n_objects, 1, MAX_OBJECTS)
         _int("seed", self.seed, 0, 2**31 - 1)
@@ -124,6 +128,8 @@ class EvaluationConfig:
             d[k] = list(d[k])
         if self.world == World.PLANAR.value:  # planar runs' files stay as they were written
             del d["world"]
+        if self.robot == Robot.FLOATING.value:  # and the floating gripper's as before the arm
+            del d["robot"]
         return d
 
 
@@ -144,7 +150,9 @@ def make_eval_operator(
     rng = np.random.default_rng([config.seed, scene, index, 1])
     if name not in EVAL_OPERATORS:
         raise InvalidArgumentError(f"unknown operator {name!r}; choose one of {list(EVAL_OPERATORS)}")
-    return trial_world(config.world).operator(name, params_rng, rng, manual, noise=noise, delay=delay)  # type: ignore[no-any-return]
+    return trial_world(config.world, config.robot).operator(
+        name, params_rng, rng, manual, noise=noise, delay=delay
+    )  # type: ignore[no-any-return]
 
 
 def _condition(config: EvaluationConfig, condition: str) -> tuple[str, dict[str, Any], Bank]:
@@ -195,7 +203,7 @@ def run_scene(
     (``setup`` if given: it must be ``TrialSetup.prepare`` of the scene's seed). A sweep adds
     Assistant ``options`` to every condition's and scales the operators' ``noise`` and ``delay``."""
     seed = config.seeds[scene]
-    world = trial_world(config.world)
+    world = trial_world(config.world, config.robot)
     if setup is None:
         setup = world.prepare(seed, config.n_objects)
     verified: TrialSetup | None = None

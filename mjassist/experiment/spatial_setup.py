@@ -28,7 +28,7 @@ from mjassist.grasping.spatial_generate import (
     verify_set,
 )
 from mjassist.grasping.spatial_verify import verify_spatial_grasp
-from mjassist.names import Bank, parse_bank
+from mjassist.names import Bank, Robot, parse_bank
 from mjassist.perception.sense import spatial_point_cloud
 from mjassist.perception.surface3d import SpatialFeatures, estimate_spatial_features
 from mjassist.scene.spatial_scene import SpatialScene
@@ -53,12 +53,17 @@ def sense_and_plan_spatial(
     assistance to them."""
     cloud = spatial_point_cloud(scene)
     features = estimate_spatial_features(cloud)
+    hand_scene = scene.grasp_scene  # with an arm, the hand's own checks run on its floating twin
     grasps = generate_spatial_grasps(
-        scene, features, contact, cloud, seed=seed, n_samples=n_samples, max_candidates=max_candidates
+        hand_scene, features, contact, cloud, seed=seed, n_samples=n_samples, max_candidates=max_candidates
     )
     if verify:
-        grasps = verify_set(scene, grasps)
+        grasps = verify_set(hand_scene, grasps)
     usable = [g for g in grasps if not verify or (g.verification is not None and g.verification.ok)]
+    if scene.robot is not Robot.FLOATING:
+        from mjassist.assistance.arm_plan import plan_arm_assistance  # mink only for an arm
+
+        return features, plan_arm_assistance(scene, usable, dt_s=dt_s, obstacles_m=features.points)
     return features, plan_spatial_assistance(scene, usable, dt_s=dt_s, obstacles_m=features.points)
 
 
@@ -77,19 +82,25 @@ class SpatialTrialSetup(TrialSetup):
         target: int | None = None,
         bank: Bank | str = Bank.GENERATED,
         scene: SpatialScene | None = None,
+        robot: Robot | str | None = None,
     ) -> SpatialTrialSetup:
         """As ``TrialSetup.prepare``, in the spatial world: a scene from ``seed`` (or the next
-        seeds, ``RESEED_STRIDE`` apart, if a scene offers no target that holds), or ``scene``."""
+        seeds, ``RESEED_STRIDE`` apart, if a scene offers no target that holds), or ``scene``;
+        ``robot`` carries the gripper ("floating" or "jaco": the same clutter, see
+        ``SpatialScene.with_robot``; default: ``scene``'s, or floating)."""
+        if robot is not None:
+            robot = Robot.parse(robot)
         t0 = time.perf_counter()
         verify = parse_bank(bank) is Bank.VERIFIED
         contact = contact if contact is not None else SpatialContactModel.from_demo("pinch")
         if scene is not None:
+            scene = scene if robot is None else scene.with_robot(robot)
             features, plan = sense_and_plan_spatial(scene, contact, seed=seed, verify=verify)
             setup = cls.from_plan(scene, features, plan, seed, target=target)
             return dataclasses.replace(setup, setup_time_s=time.perf_counter() - t0)
         for attempt in range(SETUP_ATTEMPTS):
             scene_seed = seed + RESEED_STRIDE * attempt
-            generated = SpatialScene.generate(scene_seed, n_objects)
+            generated = SpatialScene.generate(scene_seed, n_objects).with_robot(robot or Robot.FLOATING)
             features, plan = sense_and_plan_spatial(generated, contact, seed=scene_seed, verify=verify)
             if target is not None and target not in plan.objects:
                 raise InvalidArgumentError(
@@ -144,7 +155,9 @@ def _intended(scene: SpatialScene, plan: SpatialAssistancePlan, object_id: int) 
         if grasp.object_id != object_id:
             continue
         verification = (
-            grasp.verification if grasp.verification is not None else verify_spatial_grasp(scene, grasp)
+            grasp.verification
+            if grasp.verification is not None
+            else verify_spatial_grasp(scene.grasp_scene, grasp)
         )
         if verification.ok:
             return k

@@ -62,6 +62,7 @@ class SpatialTrialStepper:
         self.ctrl = np.concatenate([np.zeros(3), tcp[3:], [self.grip.aperture(data)]])
         self._z0: float | None = None
         self._observe_until = math.inf
+        self.reachable = True
 
     @property
     def phase(self) -> Phase:
@@ -119,8 +120,19 @@ class SpatialTrialStepper:
 
     def step_physics(self, nstep: int) -> None:
         """Apply the last targets (the gripper's command law) and step the physics ``nstep`` times."""
-        apply_targets(self.grip, self.model, self.data, self.ctrl, nstep * self.model.opt.timestep)
+        self.apply_targets(nstep * self.model.opt.timestep)
         mujoco.mj_step(self.model, self.data, nstep=nstep)
+
+    def apply_targets(self, dt_s: float) -> None:
+        """The last targets through the embodiment's command law for ``dt_s``; an arm's shortfall
+        (or its end) is logged as an ``unreachable`` (``reachable``) event."""
+        reached = apply_targets(self.grip, self.model, self.data, self.ctrl, dt_s)
+        if reached != self.reachable:
+            t = max(0, self.ticks - 1) * self.dt
+            pose = self.grip.target_pose(self.data)[:3]
+            where = f"target ({pose[0]:.3f}, {pose[1]:.3f}, {pose[2]:.3f}) m"
+            self.rec.event(t, "reachable" if reached else "unreachable", where)
+            self.reachable = reached
 
     def timeout(self, timeout_s: float) -> None:
         self.rec.event(self.ticks * self.dt, "timeout", f"no grasp within {timeout_s:.0f} s")

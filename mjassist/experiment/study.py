@@ -29,7 +29,18 @@ from mjassist.experiment.operators import (
 from mjassist.experiment.seeds import DEV_EVALUATION_START
 from mjassist.experiment.setup import TrialSetup
 from mjassist.experiment.trial_worlds import trial_world
-from mjassist.names import DEFAULT_MODES, MAX_OBJECTS, MODES, OPERATORS, Bank, Mode, World, parse_bank
+from mjassist.names import (
+    DEFAULT_MODES,
+    MAX_OBJECTS,
+    MODES,
+    OPERATORS,
+    Bank,
+    Mode,
+    Robot,
+    World,
+    check_robot,
+    parse_bank,
+)
 
 __all__ = ["COLUMNS", "DEFAULT_MODES", "OPERATORS", "StudyConfig", "read_rows", "run_block", "run_study"]
 
@@ -87,9 +98,11 @@ class StudyConfig:
     scene_sha256: str | None = None
     bank: str = Bank.GENERATED.value
     world: str = World.PLANAR.value
+    robot: str = Robot.FLOATING.value
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "world", World.parse(self.world).value)
+        object.__setattr__(self, "robot", check_robot(self.world, self.robot).value)
         _int_field("participants", self.participants, 1, MAX_PARTICIPANTS)
         _int_field("trials", self.trials, 1, MAX_TRIALS)
         _int_field("n_objects", self.n_objects, 1, MAX_OBJECTS)
@@ -123,6 +136,8 @@ class StudyConfig:
         d["modes"] = list(self.modes)
         if self.world == World.PLANAR.value:  # planar runs' files stay as they were written
             del d["world"]
+        if self.robot == Robot.FLOATING.value:  # and the floating gripper's as before the arm
+            del d["robot"]
         return d
 
 
@@ -148,7 +163,12 @@ def make_operator(
 
 @functools.lru_cache(maxsize=2)
 def _planned_scene(
-    path: str, sha256: str, seed: int, bank: str, world: str = World.PLANAR.value
+    path: str,
+    sha256: str,
+    seed: int,
+    bank: str,
+    world: str = World.PLANAR.value,
+    robot: str = Robot.FLOATING.value,
 ) -> TrialSetup:
     """A user scene, sensed and planned once per process (the file's hash keys the cache and is
     checked against the file this process reads)."""
@@ -157,17 +177,19 @@ def _planned_scene(
             f"scene file {path} is not the study's (its SHA-256 differs from study.json's); give every "
             "worker the same file at that path"
         )
-    stages = trial_world(world)
+    stages = trial_world(world, robot)
     return stages.prepare(seed, scene=stages.load_scene(path), bank=bank)
 
 
 def setup_for(config: StudyConfig, participant: int, trial: int) -> TrialSetup:
     """The setup every mode of one (participant, trial) shares."""
     seed = config.scene_seed(participant, trial)
-    stages = trial_world(config.world)
+    stages = trial_world(config.world, config.robot)
     if config.scene_file is None:
         return stages.prepare(seed, config.n_objects, bank=config.bank)
-    base = _planned_scene(config.scene_file, str(config.scene_sha256), config.seed, config.bank, config.world)
+    base = _planned_scene(
+        config.scene_file, str(config.scene_sha256), config.seed, config.bank, config.world, config.robot
+    )
     return stages.from_plan(base.scene, base.features, base.plan, seed)
 
 
@@ -181,7 +203,9 @@ def run_block(
     for mode in modes:
         rng = np.random.default_rng([config.seed, participant, trial])
         operator = make_operator(config.operator, setup, mode, params, rng, config.world)
-        m = metrics(trial_world(config.world).run(setup, mode, operator, timeout_s=config.timeout_s))
+        m = metrics(
+            trial_world(config.world, config.robot).run(setup, mode, operator, timeout_s=config.timeout_s)
+        )
         rows.append(
             {
                 "participant": participant,

@@ -31,6 +31,10 @@ EVENT_KINDS = (
     "assist_on",
     "assist_off",
     "abandoned",
+    # an arm could not follow the commanded TCP target (out of reach, a joint limit, the table),
+    # and again could
+    "unreachable",
+    "reachable",
 )
 ABANDON_REASONS = ("restart", "next_target", "new_scene", "quit")
 

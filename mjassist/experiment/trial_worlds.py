@@ -10,6 +10,7 @@ are the functions its results were produced with; the spatial world's are its SE
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -19,7 +20,7 @@ import numpy as np
 from mjassist.errors import InvalidArgumentError
 from mjassist.experiment.setup import TrialSetup
 from mjassist.experiment.trial_log import TrialLog
-from mjassist.names import World
+from mjassist.names import Robot, World, check_robot
 
 
 @dataclass(frozen=True)
@@ -47,24 +48,29 @@ def _planar() -> TrialWorld:
     )
 
 
-def _spatial() -> TrialWorld:
+def _spatial(robot: Robot) -> TrialWorld:
     from mjassist.experiment.spatial_setup import SpatialTrialSetup
     from mjassist.experiment.spatial_trial import run_spatial_trial
     from mjassist.scene.spatial_scene import SpatialScene
 
+    def load(path: str) -> SpatialScene:
+        return SpatialScene.from_mjcf(path).with_robot(robot)
+
     return TrialWorld(
         World.SPATIAL,
-        SpatialTrialSetup.prepare,
+        functools.partial(SpatialTrialSetup.prepare, robot=robot),
         SpatialTrialSetup.from_plan,
-        SpatialScene.from_mjcf,
+        load,
         run_spatial_trial,
         _spatial_operator,
     )
 
 
-def trial_world(world: World | str) -> TrialWorld:
-    """The trial stages of ``world`` ("planar" or "spatial")."""
-    return _planar() if World.parse(world) is World.PLANAR else _spatial()
+def trial_world(world: World | str, robot: Robot | str = Robot.FLOATING) -> TrialWorld:
+    """The trial stages of ``world`` ("planar" or "spatial"), the spatial gripper carried by
+    ``robot`` ("floating" or "jaco"; the planar world has only its own gripper)."""
+    carrier = check_robot(world, robot)
+    return _planar() if World.parse(world) is World.PLANAR else _spatial(carrier)
 
 
 def _second_target(setup: TrialSetup) -> np.ndarray:

@@ -291,7 +291,7 @@ class _Rig:
 
     def __init__(self, scene: SpatialScene) -> None:
         self.scene, self.model, self.data = scene, scene.model, scene.new_data()
-        self.grip = scene.gripper
+        self.grip = scene.floating
         self.n_sub = round(CONTROL_DT_S / self.model.opt.timestep)
         self.quat = np.array([1.0, 0.0, 0.0, 0.0])  # top-down: fingers along -z, closing along x
 

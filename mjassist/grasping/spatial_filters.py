@@ -347,7 +347,7 @@ class SpatialCollisionChecker:
         model = copy.copy(scene.model)
         colliding = (model.geom_contype != 0) | (model.geom_conaffinity != 0)
         mine = np.zeros(model.ngeom, bool)
-        mine[scene.gripper.geom_ids] = True
+        mine[scene.floating.geom_ids] = True
         model.geom_contype[:] = np.where(mine & colliding, _CHECK_BIT, 0)
         model.geom_conaffinity[:] = np.where(~mine & colliding, _CHECK_BIT, 0)
         # The broadphase filters bodies first by the OR of their geoms' bits, set when compiled.
@@ -359,7 +359,7 @@ class SpatialCollisionChecker:
         self._data = mujoco.MjData(model)
         self._data.qpos[:] = scene.qpos
         mujoco.mj_kinematics(model, self._data)
-        g = scene.gripper
+        g = scene.floating
         self._free = slice(g.free_qpos_adr, g.free_qpos_adr + 7)
         self._fingers = g.finger_qpos_adr
         self._aperture_range = g.aperture_range_m

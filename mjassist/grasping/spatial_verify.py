@@ -81,7 +81,7 @@ class _Run:
 
     def __init__(self, scene: SpatialScene, cand: SpatialGraspCandidate, opts: _Options) -> None:
         self.scene, self.cand, self.opts = scene, cand, opts
-        self.model, self.data, self.g = scene.model, scene.new_data(), scene.gripper
+        self.model, self.data, self.g = scene.model, scene.new_data(), scene.floating
         self.n_sub = max(1, round(CONTROL_DT_S / self.model.opt.timestep))
         self.dt = self.n_sub * self.model.opt.timestep
         self.is_gripper = np.zeros(self.model.ngeom, bool)
@@ -201,7 +201,7 @@ class _Run:
 def _sweep(scene: SpatialScene, cand: SpatialGraspCandidate, opts: _Options) -> str | None:
     """Kinematic check of the open hand along the approach: why it collides, or None. The grasp
     pose and the pre-grasp pose, where collisions are likeliest, are checked first."""
-    model, data, g = scene.model, scene.new_data(), scene.gripper
+    model, data, g = scene.model, scene.new_data(), scene.floating
     is_gripper = np.zeros(model.ngeom, bool)
     is_gripper[g.geom_ids] = True
     n = max(2, math.ceil(opts.pregrasp_m / SWEEP_STEP_M) + 1)
@@ -223,7 +223,7 @@ def _execute(scene: SpatialScene, cand: SpatialGraspCandidate, opts: _Options) -
     if hit is not None:
         return Verification(Outcome.COLLISION_ON_APPROACH, -1, 0.0, hit)
     run = _Run(scene, cand, opts)
-    scene.gripper.set_pose(run.data, cand.pregrasp_pose(opts.pregrasp_m), cand.open_aperture_m)
+    scene.floating.set_pose(run.data, cand.pregrasp_pose(opts.pregrasp_m), cand.open_aperture_m)
     mujoco.mj_forward(run.model, run.data)
     held, zero = -1, np.zeros(3)
     try:

@@ -184,9 +184,10 @@ class SpatialGripperIndex:
         quat_target: ArrayLike,
         aperture_m: float,
         dt_s: float,
-    ) -> None:
+    ) -> bool:
         """Set the targets for the next control step of ``dt_s`` s (call it, then step the physics
-        for ``dt_s``).
+        for ``dt_s``). Returns True: a free-floating hand reaches every pose (the arm's
+        ``JacoIndex.command`` may not).
 
         Position by velocity: the mocap target moves by ``velocity_world_mps`` (3,) m/s (scaled
         down to ``max_speed_mps`` if faster) times ``dt_s``. Orientation by target: the mocap
@@ -202,15 +203,9 @@ class SpatialGripperIndex:
         """
         if data.mocap_pos.shape[0] != model.nmocap or data.qpos.shape[0] != model.nq:
             raise InvalidArgumentError("data does not belong to model (nq or nmocap differ)")
-        v = _finite(velocity_world_mps, "velocity_world_mps", 3)
-        q_goal = _unit(quat_target, "quat_target")
-        a = float(_finite(aperture_m, "aperture_m", ()))
-        dt = float(_finite(dt_s, "dt_s", ()))
-        if dt <= 0.0:
-            raise InvalidArgumentError(f"dt_s must be > 0 s; got {dt_s!r}")
-        speed = float(np.linalg.norm(v))
-        if speed > self.max_speed_mps:
-            v = v * (self.max_speed_mps / speed)
+        v, q_goal, a, dt, speed = command_inputs(
+            velocity_world_mps, quat_target, aperture_m, dt_s, self.max_speed_mps
+        )
         tcp = data.qpos[self.free_qpos_adr : self.free_qpos_adr + 7]
         lead = data.mocap_pos[self.mocap_id] - tcp[:3]
         if speed > 0.0:
@@ -229,6 +224,28 @@ class SpatialGripperIndex:
         q_new = turn_toward(np.array(tcp[3:]), q_new, self.max_lead_rad)
         data.mocap_quat[self.mocap_id] = _canonical(q_new)
         data.ctrl[self.aperture_actuator] = float(np.clip(a, *self.aperture_range_m))
+        return True
+
+
+def command_inputs(
+    velocity_world_mps: ArrayLike,
+    quat_target: ArrayLike,
+    aperture_m: float,
+    dt_s: float,
+    max_speed_mps: float,
+) -> tuple[FloatArray, FloatArray, float, float, float]:
+    """A command law's inputs checked: the velocity (3,) capped at ``max_speed_mps``, the unit
+    goal quaternion (4,), the aperture, dt (> 0) and the speed asked for (before the cap)."""
+    v = _finite(velocity_world_mps, "velocity_world_mps", 3)
+    q_goal = _unit(quat_target, "quat_target")
+    a = float(_finite(aperture_m, "aperture_m", ()))
+    dt = float(_finite(dt_s, "dt_s", ()))
+    if dt <= 0.0:
+        raise InvalidArgumentError(f"dt_s must be > 0 s; got {dt_s!r}")
+    speed = float(np.linalg.norm(v))
+    if speed > max_speed_mps:
+        v = v * (max_speed_mps / speed)
+    return v, q_goal, a, dt, speed
 
 
 def turn_toward(q_from: FloatArray, q_to: FloatArray, max_angle_rad: float) -> FloatArray:

@@ -23,6 +23,8 @@ _PRIMITIVES = {
 }
 _SIZE_LEN = {SpatialShape.BOX: 3, SpatialShape.CYLINDER: 2, SpatialShape.SPHERE: 1, SpatialShape.CAPSULE: 2}
 
+TABLE_GEOM = "table"  # the base scene's support (spatial_gripper/scene.xml)
+
 
 def geom_mesh(model: mujoco.MjModel, g: int) -> trimesh.Trimesh:
     """Geom g as a triangle mesh in its own frame (an ellipsoid as a scaled sphere; a plane or

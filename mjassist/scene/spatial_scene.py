@@ -12,7 +12,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 from pathlib import Path
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import mujoco
 import numpy as np
@@ -21,12 +21,13 @@ from numpy.typing import NDArray
 from mjassist.errors import InvalidArgumentError, SceneError, SceneFileError
 from mjassist.hands.spatial import SpatialGripperIndex
 from mjassist.hands.spatial_hand import SpatialHand
+from mjassist.names import Robot
 from mjassist.resources import SPATIAL_SCENE, model_file
 from mjassist.scene.checks import MAX_PENETRATION_M, check_finite_model, deepest_contact
 from mjassist.scene.physics import NotSettledError, settle_into_home_key
 from mjassist.scene.scene import check_count, check_seed, first_settled_draw
 from mjassist.scene.spatial_clutter import SpatialPlacer, place_spatial_props
-from mjassist.scene.spatial_info import spatial_object_infos
+from mjassist.scene.spatial_info import TABLE_GEOM, spatial_object_infos
 from mjassist.scene.spatial_objects import (
     SpatialObjectInfo,
     SpatialPropSpec,
@@ -40,9 +41,11 @@ from mjassist.scene.spatial_user import (
 )
 from mjassist.scene.user_scene import one_line
 
+if TYPE_CHECKING:
+    from mjassist.hands.jaco import JacoIndex
+
 log = logging.getLogger(__name__)
 
-TABLE_GEOM = "table"
 TABLE_HALF_X_M = 0.40  # a settled prop whose centre lies beyond the table top has fallen off
 TABLE_HALF_Y_M = 0.30
 PARK_X_M = 5.0  # props wait here, far from the table, until they are placed
@@ -65,7 +68,9 @@ class SpatialScene:
     ``geom_object``: (ngeom,) object id of each geom, -1 for the table, floor, gripper and world.
     ``spec``: the spec the model was compiled from (its ``home`` key holds the settled state);
     copy it before changing it. ``hand`` describes the gripper; ``table_top_z_m`` is the
-    support's height.
+    support's height. ``robot`` carries the gripper: ``floating`` (``gripper`` a
+    ``SpatialGripperIndex``) or ``jaco`` (a ``JacoIndex``, see ``arm_scene``), whose
+    ``hand_scene`` is the same clutter with the floating gripper, where the grasp stages run.
     """
 
     world: ClassVar[str] = "spatial"
@@ -79,12 +84,14 @@ class SpatialScene:
     mocap_quat: NDArray[np.float64]
     objects: tuple[SpatialObjectInfo, ...]
     geom_object: NDArray[np.int64]
-    gripper: SpatialGripperIndex
+    gripper: SpatialGripperIndex | JacoIndex
     hand: SpatialHand
     table_top_z_m: float
     seed: int | None
     source: str
     settle_time_s: float
+    robot: Robot = Robot.FLOATING
+    hand_scene: SpatialScene | None = None
 
     @classmethod
     def generate(
@@ -203,6 +210,32 @@ class SpatialScene:
             settle_time_s=t,
         )
 
+    @property
+    def grasp_scene(self) -> SpatialScene:
+        """The scene the grasp stages run on: this one, or for an arm its free-floating twin."""
+        return self if self.hand_scene is None else self.hand_scene
+
+    @property
+    def floating(self) -> SpatialGripperIndex:
+        """The free-floating gripper's index; InvalidArgumentError on a scene with an arm."""
+        if not isinstance(self.gripper, SpatialGripperIndex):
+            raise InvalidArgumentError(
+                f"this needs the free-floating gripper; the scene has the robot {self.robot.value!r}"
+            )
+        return self.gripper
+
+    def with_robot(self, robot: Robot | str) -> SpatialScene:
+        """This clutter with ``robot`` carrying the gripper ("floating" or "jaco")."""
+        robot = Robot.parse(robot)
+        if robot is self.robot:
+            return self
+        if robot is Robot.FLOATING:
+            assert self.hand_scene is not None  # an arm's scene always has its floating twin
+            return self.hand_scene
+        from mjassist.scene.arm_scene import jaco_scene  # mink only when an arm is asked for
+
+        return jaco_scene(self.grasp_scene)
+
     def new_data(self) -> mujoco.MjData:
         """A fresh ``MjData`` at the settled state, forward-computed."""
         data = mujoco.MjData(self.model)
@@ -211,6 +244,8 @@ class SpatialScene:
         data.ctrl[:] = self.ctrl
         data.mocap_pos[:] = self.mocap_pos
         data.mocap_quat[:] = self.mocap_quat
+        if self.robot is not Robot.FLOATING:
+            self.gripper.sync(data)  # type: ignore[union-attr]  # an arm's index
         mujoco.mj_forward(self.model, data)
         return data
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from mjassist.names import World
+from mjassist.names import Robot, World, check_robot
 from mjassist.scene.scene import Scene
 from mjassist.scene.spatial_scene import SpatialScene
 
@@ -22,13 +22,15 @@ def generate_scene(
     world: World | str = World.PLANAR,
     max_settle_time_s: float = 5.0,
     base_scene: str | Path | None = None,
+    robot: Robot | str = Robot.FLOATING,
 ) -> AnyScene:
-    """Procedural clutter of ``n_objects`` from ``seed`` in ``world`` (planar or spatial)."""
-    kind = World.parse(world)
+    """Procedural clutter of ``n_objects`` from ``seed`` in ``world`` (planar or spatial; in
+    space the gripper carried by ``robot``, "floating" or "jaco")."""
+    kind, carrier = World.parse(world), check_robot(world, robot)
     if kind is World.SPATIAL:
         return SpatialScene.generate(
             seed, n_objects, max_settle_time_s=max_settle_time_s, base_scene=base_scene
-        )
+        ).with_robot(carrier)
     return Scene.generate(seed, n_objects, max_settle_time_s=max_settle_time_s, base_scene=base_scene)
 
 
@@ -38,10 +40,13 @@ def load_scene(
     world: World | str = World.PLANAR,
     max_settle_time_s: float = 10.0,
     base_scene: str | Path | None = None,
+    robot: Robot | str = Robot.FLOATING,
 ) -> AnyScene:
     """A user's MJCF file of objects (planar-constrained, or free-joint for ``spatial``),
-    merged into the world's base scene and settled."""
-    kind = World.parse(world)
+    merged into the world's base scene and settled (in space with ``robot``)."""
+    kind, carrier = World.parse(world), check_robot(world, robot)
     if kind is World.SPATIAL:
-        return SpatialScene.from_mjcf(path, max_settle_time_s=max_settle_time_s, base_scene=base_scene)
+        return SpatialScene.from_mjcf(
+            path, max_settle_time_s=max_settle_time_s, base_scene=base_scene
+        ).with_robot(carrier)
     return Scene.from_mjcf(path, max_settle_time_s=max_settle_time_s, base_scene=base_scene)

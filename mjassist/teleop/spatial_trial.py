@@ -44,7 +44,6 @@ import mujoco
 
 from mjassist.arrays import FloatArray
 from mjassist.assistance.spatial_assist import SpatialAssistant
-from mjassist.assistance.spatial_command import apply_targets
 from mjassist.experiment.operators import STOP
 from mjassist.experiment.phases import Phase
 from mjassist.experiment.spatial_keys import HORIZONTAL, SpatialKeyInput
@@ -259,7 +258,7 @@ class SpatialTeleopTrial(SpatialTrialStepper):
                 if record is not None:
                     on_tick(record)
                 # The targets for the whole control step, as ``step_physics(n_sub)`` sets them.
-                apply_targets(self.grip, self.model, self.data, self.ctrl, self.n_sub * ts)
+                self.apply_targets(self.n_sub * ts)
             mujoco.mj_step(self.model, self.data)
             self.steps += 1
         check_health(self.model, self.data)
