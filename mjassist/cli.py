@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from mjassist._version import __version__
-from mjassist.errors import MjassistError
+from mjassist.errors import InvalidArgumentError, MjassistError
 from mjassist.experiment.executors import max_workers
 from mjassist.names import (
     ABLATION_NAMES,
@@ -471,9 +471,25 @@ def cmd_trial(args: argparse.Namespace, outputs: Outputs) -> int:
     params = ParticipantParams.draw(np.random.default_rng([0, args.participant]))
     rng = np.random.default_rng(args.participant)
     operator = make_operator(args.operator, setup, args.mode, params, rng, args.world)
-    log = stages.run(setup, args.mode, operator, timeout_s=args.timeout)
-    m = metrics(log)
-    written = [outputs.add(write_json(out / "trial.json", _trial_report(log, m, args)))]
+    place: dict[str, object] | None = None
+    if args.task == "pick-place":
+        from mjassist.experiment.pick_place import pick_place_metrics, run_pick_place_trial
+
+        pp = run_pick_place_trial(setup, args.mode, operator, timeout_s=args.timeout)  # type: ignore[arg-type]
+        log, pm = pp.trial, pick_place_metrics(pp)
+        place = {
+            **{k: v for k, v in pm.as_dict().items() if k not in pm.grasp.as_dict()},
+            "intended_region": pp.intended_region,
+            "regions": [{"centre_m": r.centre_m.tolist(), "half_size_m": r.half_size_m} for r in pp.regions],
+        }
+        m = metrics(pp.grasp_log())
+    else:
+        log = stages.run(setup, args.mode, operator, timeout_s=args.timeout)
+        m = metrics(log)
+    report = _trial_report(log, m, args)
+    if place is not None:
+        report["place"] = place
+    written = [outputs.add(write_json(out / "trial.json", report))]
     if args.video:
         from mjassist.viz.trial_media import write_trial_video
 
@@ -487,6 +503,13 @@ def cmd_trial(args: argparse.Namespace, outputs: Outputs) -> int:
         video = out / "trial.mp4" if args.video else None
         written.append(outputs.add(write_trial_recording(log, out / "trial.rrd", video=video)))
     verdict = "succeeded" if m.success else f"failed ({m.outcome})"
+    if place is not None:
+        verdict += (
+            f", then placed in region {place['intended_region']} ({place['place_error_mm']:.1f} mm off its "
+            f"centre, carried {place['place_time_s']:.2f} s)"
+            if place["place_success"]
+            else ", then not placed"
+        )
     print(
         f"{setup.scene.summary()}; {args.mode} trial by {log.operator} on object {log.target_object} "
         f"{verdict}: error {m.position_error_mm:.1f} mm / {m.orientation_error_deg:.1f} deg, "
@@ -583,6 +606,7 @@ def cmd_evaluate(args: argparse.Namespace, outputs: Outputs) -> int:
         seed=args.seed,
         world=args.world,
         robot=args.robot,
+        task=args.task,
     )
     files = ("evaluation.json", "trials.csv", "summary.json", "report.md")
     summary, out, took_s = _run_rows(
@@ -635,6 +659,7 @@ def cmd_teleop(args: argparse.Namespace, outputs: Outputs) -> int:
     from mjassist.experiment.metrics import metrics
     from mjassist.outputs import check_out_dir
 
+    run_teleop: Callable[..., Any]
     if args.world == "spatial":
         from mjassist.teleop.spatial_session import run_spatial_teleop as run_teleop
     else:
@@ -647,6 +672,8 @@ def cmd_teleop(args: argparse.Namespace, outputs: Outputs) -> int:
     options["timeout_s"] = args.timeout
     for name in ("seed", "mode", "target", "rerun", "video", "width", "height", "scene"):
         options[name] = getattr(args, name)
+    if args.world == "spatial":
+        options["robot"] = args.robot
     summary = run_teleop(**options, echo=lambda text: print(text, flush=True), on_written=outputs.add)
     for k, trial_log in enumerate(summary.logs, 1):
         m = metrics(trial_log)
@@ -799,12 +826,26 @@ def build_parser() -> argparse.ArgumentParser:
         "demo", help="the main job: one assisted trial by a simulated participant, video and rerun"
     )
     _add_trial_options(p, seed=2, objects=6)
+    p.add_argument(
+        "--task",
+        choices=("grasp", "pick-place"),
+        default="grasp",
+        help="grasp: reach, grasp and lift (default); pick-place: then carry the object to a marked "
+        "region of the table and release it (--world spatial)",
+    )
     p.set_defaults(func=cmd_trial, video=True, rerun=True)
 
     p = sub.add_parser("trial", help="one trial: a scene, a target, an operator, a mode")
     _add_trial_options(p, seed=0, objects=8)
     p.add_argument("--video", action="store_true", help="also write trial.mp4")
     p.add_argument("--rerun", action="store_true", help="also write trial.rrd")
+    p.add_argument(
+        "--task",
+        choices=("grasp", "pick-place"),
+        default="grasp",
+        help="grasp: reach, grasp and lift (default); pick-place: then carry the object to a marked "
+        "region of the table and release it (--world spatial)",
+    )
     p.set_defaults(func=cmd_trial)
 
     p = sub.add_parser(
@@ -852,6 +893,13 @@ def build_parser() -> argparse.ArgumentParser:
         split_help="test: held-out scenes, what results are claimed on (default); dev: for tuning",
         out="out/evaluate",
         after_operators=_add_ablation_options,
+    )
+    p.add_argument(
+        "--task",
+        choices=("grasp", "pick-place"),
+        default="grasp",
+        help="grasp: reach, grasp and lift (default); pick-place: then carry the object to a marked "
+        "region of the table and release it (--world spatial)",
     )
     p.set_defaults(func=cmd_evaluate)
 
@@ -957,6 +1005,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             from mjassist.names import check_robot
 
             check_robot(args.world, args.robot)
+        if getattr(args, "task", "grasp") != "grasp" and args.world != "spatial":
+            raise InvalidArgumentError("--task pick-place needs --world spatial")
         return int(args.func(args, outputs))
     except MjassistError as err:
         print(f"{prefix}: error: {_one_line(err)}", file=sys.stderr)

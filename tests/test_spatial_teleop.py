@@ -205,9 +205,11 @@ def drive(trial: SpatialTeleopTrial, recorded: list[SpatialKeyInput], until_s: f
     return records
 
 
-@pytest.mark.parametrize("mode", ["bayes", "manual"])
-def test_teleop_trial_steps_exactly_like_run_spatial_trial(mode: str) -> None:
-    setup = setup1()
+@pytest.mark.parametrize(
+    ("mode", "robot"), [("bayes", "floating"), ("manual", "floating"), ("bayes", "jaco")]
+)
+def test_teleop_trial_steps_exactly_like_run_spatial_trial(mode: str, robot: str) -> None:
+    setup = setup1() if robot == "floating" else SpatialTrialSetup.prepare(SEED, robot=robot)
     manual = mode == "manual"
     operator = Recorder(SpatialScriptedOperator(manual=manual))
     ref = run_spatial_trial(setup, mode, operator)
@@ -296,3 +298,23 @@ def test_spatial_keypad_session_in_the_viewer(x_display, tmp_path, session_facto
     frames, _ = imageio_ffmpeg.count_frames_and_secs(str(video))
     assert frames == len(steps)  # one frame per logged control step
     assert "1 trials; wrote" in out and str(video) in out
+
+
+def test_the_arm_in_the_viewer_follows_the_keypad(x_display, tmp_path, session_factory) -> None:
+    args = ["--world", "spatial", "--robot", "jaco", "--mode", "manual", "--seed", str(SEED)]
+    session = session_factory(x_display, args, tmp_path / "state.jsonl")
+    session.key("KP_6", 12, key=6, vertical=0)  # right
+    session.key("KP_Add", 10, key=6, vertical=1)  # right and up
+    session.key("F10", 0)
+    _, err = session.finish()
+    assert session.proc.returncode == 0, err
+    assert "Traceback" not in err
+    rows = session.log.rows()
+    right = np.array([r["tcp"] for r in rows if r["key"] == 6 and r["vertical"] == 0])
+    diagonal = np.array([r["tcp"] for r in rows if r["key"] == 6 and r["vertical"] == 1])
+    assert right[-1, 0] - right[0, 0] > 0.025 and abs(right[-1, 2] - right[0, 2]) < 0.006
+    dx = diagonal[-1, :3] - diagonal[0, :3]
+    assert dx[0] > 0.012 and dx[2] > 0.012
+    assert "unreachable" not in {e for r in rows for e in r["events"]}
+    steps = [r["t"] for r in rows[:-1]]
+    assert np.allclose(np.diff(steps), 0.04)

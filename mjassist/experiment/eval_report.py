@@ -124,6 +124,10 @@ def write_report(summary: Mapping[str, Any], out_dir: str | Path) -> Path:
     ]
     for name, g in shown_groups(summary).items():
         lines += _group_md(name, g)
+    if summary.get("place"):  # a pick-and-place evaluation: the tables above are its grasps'
+        from mjassist.experiment.place_summary import place_tables_md
+
+        lines += place_tables_md(summary["place"])
     path = out / "report.md"
     with atomic_path(path) as tmp:
         tmp.write_text("\n".join(lines))

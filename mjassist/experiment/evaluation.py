@@ -71,6 +71,35 @@ COLUMNS = [
 
 
 FILES = results_file.RunFiles(CONFIG_FILE, CONFIG_FORMAT, "evaluation", COLUMNS)
+TASKS = ("grasp", "pick-place")
+# A pick-and-place trial's row: the grasp stage's columns (its strict metrics, as a grasp trial's),
+# then the place stage's (``pick_place.PickPlaceMetrics``).
+PLACE_COLUMNS = [
+    "intended_region",
+    "released",
+    "place_success",
+    "place_region",
+    "place_error_mm",
+    "place_time_s",
+    "total_time_s",
+    "place_key_presses",
+    "place_switches",
+    "success",
+]
+PICK_PLACE_COLUMNS = [*COLUMNS[:-2], *PLACE_COLUMNS, *COLUMNS[-2:]]
+
+
+def columns_for(task: str) -> list[str]:
+    """The trials.csv header of an evaluation of ``task``."""
+    return PICK_PLACE_COLUMNS if task == "pick-place" else COLUMNS
+
+
+def files_for(task: str) -> results_file.RunFiles:
+    return (
+        FILES
+        if task != "pick-place"
+        else results_file.RunFiles(CONFIG_FILE, CONFIG_FORMAT, "evaluation", PICK_PLACE_COLUMNS)
+    )
 
 
 @dataclass(frozen=True)
@@ -91,10 +120,17 @@ class EvaluationConfig:
     seed: int = 0
     world: str = World.PLANAR.value
     robot: str = Robot.FLOATING.value
+    task: str = "grasp"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "world", World.parse(self.world).value)
         object.__setattr__(self, "robot", check_robot(self.world, self.robot).value)
+        if self.task not in TASKS:
+            raise InvalidArgumentError(f"unknown task {self.task!r:.80}; choose one of {list(TASKS)}")
+        if self.task == "pick-place" and self.world != World.SPATIAL.value:
+            raise InvalidArgumentError("task 'pick-place' needs the spatial world (world='spatial')")
+        if self.task == "pick-place" and self.ablations:
+            raise InvalidArgumentError("task 'pick-place' runs no ablations; leave ablations empty")
         _int("scenes", self.scenes, 1, MAX_SCENES)
         _int("n_objects", self.n_objects, 1, MAX_OBJECTS)
         _int("seed", self.seed, 0, 2**31 - 1)
@@ -130,6 +166,8 @@ class EvaluationConfig:
             del d["world"]
         if self.robot == Robot.FLOATING.value:  # and the floating gripper's as before the arm
             del d["robot"]
+        if self.task == "grasp":  # and grasp evaluations' as before pick-and-place
+            del d["task"]
         return d
 
 
@@ -218,8 +256,23 @@ def run_scene(
         manual = mode == Mode.MANUAL.value
         operator = make_eval_operator(name, scene, index, config, manual, noise=noise, delay=delay)
         assistant_options = {**(options or {}), **condition_options}
-        log_ = world.run(trial_setup, mode, operator, timeout_s=config.timeout_s, **assistant_options)
-        m = strict_metrics(log_)
+        place: dict[str, object] = {}
+        if config.task == "pick-place":
+            from mjassist.experiment.pick_place import pick_place_metrics, run_pick_place_trial
+
+            pp = run_pick_place_trial(
+                trial_setup,  # type: ignore[arg-type]  # a spatial world's setup
+                mode,
+                operator,  # type: ignore[arg-type]  # and its operators
+                timeout_s=config.timeout_s,
+                **assistant_options,
+            )
+            pm = pick_place_metrics(pp)
+            metrics_row, place = pm.grasp.as_dict(), pm.as_dict()
+            place["intended_region"] = pp.intended_region
+        else:
+            log_ = world.run(trial_setup, mode, operator, timeout_s=config.timeout_s, **assistant_options)
+            metrics_row = strict_metrics(log_).as_dict()
         rows.append(
             {
                 "scene": scene,
@@ -230,7 +283,8 @@ def run_scene(
                 "target_object": trial_setup.target_object,
                 "intended": trial_setup.intended,
                 "candidates": len(trial_setup.plan.bank),
-                **m.as_dict(),
+                **metrics_row,
+                **{k: place[k] for k in PLACE_COLUMNS if place},
                 "timeout_s": config.timeout_s,
                 "versions": worker_versions(),
             }
@@ -255,7 +309,8 @@ def read_rows(path: Path, config: EvaluationConfig | None = None) -> list[dict[s
             and row["mode"] in conditions
         )
 
-    return results_file.read_keyed_rows(path, COLUMNS, KEY_COLUMNS, belongs, "an evaluation's")
+    columns = columns_for(config.task if config is not None else "grasp")
+    return results_file.read_keyed_rows(path, columns, KEY_COLUMNS, belongs, "an evaluation's")
 
 
 def run_evaluation(
@@ -286,7 +341,7 @@ def run_evaluation(
     out = Path(out)
     rows = results_file.run_jobs(
         out,
-        FILES,
+        files_for(config.task),
         config.as_dict(),
         lambda path: read_rows(path, config),
         plan,
@@ -308,6 +363,10 @@ def write_outputs(rows: list[dict[str, str]], out: Path) -> dict[str, Any]:
     from mjassist.outputs import write_json
 
     summary = summarize(rows)
+    if rows and "place_success" in rows[0]:
+        from mjassist.experiment.place_summary import place_summary
+
+        summary["place"] = place_summary(rows)
     write_json(out / "summary.json", summary)
     write_report(summary, out)
     plot(rows, summary, out)

@@ -100,7 +100,11 @@ class SpatialTrialSetup(TrialSetup):
             return dataclasses.replace(setup, setup_time_s=time.perf_counter() - t0)
         for attempt in range(SETUP_ATTEMPTS):
             scene_seed = seed + RESEED_STRIDE * attempt
-            generated = SpatialScene.generate(scene_seed, n_objects).with_robot(robot or Robot.FLOATING)
+            try:
+                generated = SpatialScene.generate(scene_seed, n_objects).with_robot(robot or Robot.FLOATING)
+            except SceneError as err:  # the arm's scene did not settle as the floating one did
+                log.debug("spatial scene seed %d: %s", scene_seed, err)
+                continue
             features, plan = sense_and_plan_spatial(generated, contact, seed=scene_seed, verify=verify)
             if target is not None and target not in plan.objects:
                 raise InvalidArgumentError(

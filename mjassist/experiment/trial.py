@@ -288,5 +288,5 @@ class Recorder:
             object_pose=arr(self.object_pose, (len(setup.scene.objects), pose_w)),
             timeout_s=float(timeout_s),
             step_mode=np.array(self.mode, "<U9"),
-            step_phase=np.array(self.phase, "<U5"),
+            step_phase=np.array(self.phase, "<U7"),
         )

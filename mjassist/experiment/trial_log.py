@@ -35,6 +35,11 @@ EVENT_KINDS = (
     # and again could
     "unreachable",
     "reachable",
+    # pick-and-place (``pick_place``): the carry began (detail: the intended region), and where the
+    # released object came to rest (the close key's "release" ends the carry)
+    "carry",
+    "placed",
+    "misplaced",
 )
 ABANDON_REASONS = ("restart", "next_target", "new_scene", "quit")
 
@@ -67,7 +72,8 @@ class TrialLog:
     ``step_mode`` (n,) the mode that acted at each step (a teleop trial toggled with the
     assistance key runs in two; empty in logs made before it was recorded: ``modes`` fills it
     with ``mode``). ``step_phase`` (n,) the phase (a ``Phase`` value: reach, grip, lift, hold,
-    done) each step ended in (empty in older logs: ``phases`` gives "" then).
+    done; in pick-and-place then carry, release, retreat, settle) each step ended in (empty in
+    older logs: ``phases`` gives "" then).
     """
 
     scene: Scene
@@ -94,7 +100,7 @@ class TrialLog:
     object_pose: FloatArray = field(default_factory=lambda: np.zeros((0, 0, 3)))
     timeout_s: float = math.nan
     step_mode: np.ndarray = field(default_factory=lambda: np.zeros(0, "<U9"))
-    step_phase: np.ndarray = field(default_factory=lambda: np.zeros(0, "<U5"))
+    step_phase: np.ndarray = field(default_factory=lambda: np.zeros(0, "<U7"))
 
     @property
     def modes(self) -> np.ndarray:
@@ -108,7 +114,7 @@ class TrialLog:
         """(n,) the phase each step ended in ("" where the log did not record it)."""
         if len(self.step_phase) == len(self.time_s):
             return self.step_phase
-        return np.full(len(self.time_s), "", "<U5")
+        return np.full(len(self.time_s), "", "<U7")
 
     @property
     def abandoned(self) -> bool:

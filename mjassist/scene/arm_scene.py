@@ -38,7 +38,7 @@ def table_box(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
     return table.pos.copy(), table.size.copy()
 
 
-def jaco_scene(scene: SpatialScene, *, max_settle_time_s: float = 2.0) -> SpatialScene:
+def jaco_scene(scene: SpatialScene, *, max_settle_time_s: float = 5.0) -> SpatialScene:
     """``scene``'s clutter with the Jaco arm carrying the gripper (see the module's docstring)."""
     if getattr(scene, "world", None) != "spatial" or not hasattr(scene, "robot"):
         raise InvalidArgumentError(f"scene must be a SpatialScene; got {type(scene).__name__}")

@@ -38,7 +38,7 @@ from mjassist.arrays import FloatArray
 from mjassist.assistance.spatial_trajectory import SpatialTrajectoryBank
 from mjassist.experiment.spatial_setup import DEFAULT_SPATIAL_OBJECTS, SpatialTrialSetup
 from mjassist.geometry import se3
-from mjassist.names import Mode
+from mjassist.names import Mode, Robot
 from mjassist.scene.spatial_scene import SpatialScene
 from mjassist.teleop.overlay import FADED_ALPHA, LABEL_RGBA, candidate_labels, draw_label, place_framed
 from mjassist.teleop.session import TeleopSummary, _check_options, _run_session, _Session
@@ -183,18 +183,28 @@ class _SpatialSession(_Session):
             margin=CAMERA_MARGIN,
         )
 
+    robot: Robot = Robot.FLOATING  # what carries the gripper in every scene of the session
+
     def _prepare_scene(self, seed: int) -> SpatialTrialSetup:
-        return _prepare_spatial(seed, self.n_objects, self.scene_file)
+        return _prepare_spatial(seed, self.n_objects, self.scene_file, robot=self.robot)
 
 
 def _prepare_spatial(
-    seed: int, n_objects: int, scene: Path | None, target: int | None = None
+    seed: int,
+    n_objects: int,
+    scene: Path | None,
+    target: int | None = None,
+    *,
+    robot: Robot = Robot.FLOATING,
 ) -> SpatialTrialSetup:
     """A spatial setup on generated clutter from ``seed``, or on the user's ``scene`` file (its
-    grasps sampled with ``seed``, so the new-scene key gives new candidates on the same objects)."""
+    grasps sampled with ``seed``, so the new-scene key gives new candidates on the same objects),
+    the gripper carried by ``robot``."""
     if scene is None:
-        return SpatialTrialSetup.prepare(seed, n_objects, target=target)
-    return SpatialTrialSetup.prepare(seed, target=target, scene=SpatialScene.from_mjcf(scene))
+        return SpatialTrialSetup.prepare(seed, n_objects, target=target, robot=robot)
+    return SpatialTrialSetup.prepare(
+        seed, target=target, scene=SpatialScene.from_mjcf(scene).with_robot(robot)
+    )
 
 
 def run_spatial_teleop(
@@ -214,16 +224,19 @@ def run_spatial_teleop(
     echo: Callable[[str], None] | None = None,
     display_delay_s: float = 0.0,
     on_written: Callable[[Path], object] | None = None,
+    robot: Robot | str = Robot.FLOATING,
 ) -> TeleopSummary:
     """``session.run_teleop`` in the spatial world (the same options): teleoperate in the viewer
     until quit, then write each trial's recordings. ``scene`` is a user's MJCF file of free-joint
-    bodies instead of clutter from ``seed``. Raises ``session.NoDisplayError`` without a display."""
-    mode = Mode.parse(mode)
+    bodies instead of clutter from ``seed``; ``robot`` carries the gripper ("floating" or "jaco").
+    Raises ``session.NoDisplayError`` without a display."""
+    mode, robot = Mode.parse(mode), Robot.parse(robot)
     _check_options(rerun=rerun, video=video, width=width, height=height, max_seconds=max_seconds)
     check_timeout(timeout_s)
     scene_path = Path(scene) if scene is not None else None
-    setup = _prepare_spatial(seed, n_objects, scene_path, target)
+    setup = _prepare_spatial(seed, n_objects, scene_path, target, robot=robot)
     session = _SpatialSession(setup, mode, seed, n_objects, scene_path, timeout_s=timeout_s)
+    session.robot = robot
     return _run_session(
         session,
         rerun=rerun,
