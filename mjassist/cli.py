@@ -387,19 +387,32 @@ def _spatial_grasps(args: argparse.Namespace, outputs: Outputs) -> int:
     out = check_out_dir(args.out if args.out is not None else Path("out/grasps"))
     model = SpatialContactModel.from_demo(args.demo) if args.method == "kde" else None
     scene = load_scene(args)
+    hand = scene.grasp_scene  # with an arm, the hand's own checks run on its floating twin
     cloud = spatial_point_cloud(scene)
     features = estimate_spatial_features(cloud)
     if model is not None:
         grasps = generate_spatial_grasps(
-            scene, features, model, cloud, seed=args.seed, max_candidates=args.max_candidates
+            hand, features, model, cloud, seed=args.seed, max_candidates=args.max_candidates
         )
     else:
         grasps = spatial_antipodal_grasps(
-            scene, features, cloud, seed=args.seed, max_candidates=args.max_candidates
+            hand, features, cloud, seed=args.seed, max_candidates=args.max_candidates
         )
     if args.verify:
-        grasps = verify_set(scene, grasps)
-    return _write_grasps(args, outputs, out, scene, grasps, args.demo if model is not None else None, None)
+        grasps = verify_set(hand, grasps)
+    arm = None
+    if scene.robot.value != "floating":
+        from mjassist.assistance.arm_plan import reach_rejection
+
+        reasons = [reach_rejection(scene.gripper, g) for g in grasps]  # type: ignore[arg-type]
+        arm = {
+            "robot": scene.robot.value,
+            "reach": reasons,  # per candidate: "" if the arm reaches its pre-grasp and grasp
+            "unreachable": {r: reasons.count(r) for r in sorted(set(reasons) - {""})},
+        }
+    return _write_grasps(
+        args, outputs, out, scene, grasps, args.demo if model is not None else None, None, arm=arm
+    )
 
 
 def _write_grasps(
@@ -410,13 +423,18 @@ def _write_grasps(
     grasps: Any,
     demo: str | None,
     camera: str | None,
+    *,
+    arm: dict[str, Any] | None = None,
 ) -> int:
-    """candidates.json, candidates.png and the summary line of ``grasps`` in either world."""
+    """candidates.json, candidates.png and the summary line of ``grasps`` in either world (with an
+    arm, ``arm`` says which candidates it reaches)."""
     from mjassist.outputs import atomic_path, write_json
     from mjassist.provenance import versions
     from mjassist.viz.render import SceneRenderer, save_png
 
     report = {"scene": scene_record(scene), "demo": demo, **grasps.to_dict(), "versions": versions()}
+    if arm is not None:
+        report["arm"] = arm
     outputs.add(write_json(out / "candidates.json", report))
     with SceneRenderer(scene, width=args.width, height=args.height, camera=camera) as renderer:
         rgb = renderer.render(scene.new_data(), grasps=grasps.candidates)
@@ -424,6 +442,8 @@ def _write_grasps(
         save_png(tmp, rgb)
     outputs.add(out / "candidates.png")
     verified = f", {report['n_verified']} verified in physics" if args.verify else ""
+    if arm is not None:
+        verified += f", {arm['reach'].count('')} within the arm's reach"
     objects = len({c.object_id for c in grasps} - {-1})
     print(
         f"{scene.summary()}; {len(grasps)} {args.method} candidates on {objects} objects{verified} "

@@ -227,3 +227,18 @@ def test_the_robot_is_refused_where_it_has_no_place():
     assert "robot" not in EvaluationConfig(world="spatial").as_dict()
     with pytest.raises(InvalidArgumentError, match="needs the spatial world"):
         EvaluationConfig(robot="jaco")
+
+
+def test_the_grasps_command_says_which_candidates_the_arm_reaches(tmp_path):
+    import json
+
+    from mjassist.cli import main
+
+    out = tmp_path / "g"
+    args = ["grasps", "--world", "spatial", "--robot", "jaco", "--seed", str(SEED), "--max-candidates", "12"]
+    assert main([*args, "--out", str(out)]) == 0
+    report = json.loads((out / "candidates.json").read_text())
+    reach = report["arm"]["reach"]
+    assert report["arm"]["robot"] == "jaco" and len(reach) == len(report["candidates"])
+    assert sum(report["arm"]["unreachable"].values()) == sum(1 for r in reach if r)
+    assert all(r == "" or r.startswith("arm: ") for r in reach)

@@ -11,6 +11,8 @@ Runs, each in a scratch folder so the printed paths read as a user's would:
 - with ``--spatial-evaluation SCENES``, the spatial world's evaluation (every mode and operator,
   SCENES held-out scenes, 2 workers) and ``tools/bench_spatial_assist.py``: docs/spatial.md
   (``--spatial-only`` runs nothing planar and keeps its figures from docs/results.json);
+- with ``--arm-from DIR``, the Jaco arm's figures of docs/arm.md, read from the outputs of the
+  commands listed there (run into DIR: hours on 2 cores, so they are not run from here);
 - with ``--executors``, ``tools/bench_executors.py`` on the default evaluation's first 30
   held-out scenes (serial, a local pool and a Dask LocalCluster, interleaved; about 10 min on 2
   cores): docs/cluster.md.
@@ -46,6 +48,7 @@ FILES = (
     ROOT / "docs" / "development.md",
     ROOT / "docs" / "spatial.md",
     ROOT / "docs" / "cluster.md",
+    ROOT / "docs" / "arm.md",
 )
 
 
@@ -166,7 +169,7 @@ def evaluation_table(
     )
     lines.append(
         f"Held-out seeds ({split}); {summary['n_trials']} trials in {e['wall_s'] / 60:.0f} min "
-        "with 2 workers; "
+        f"with {e.get('workers', 2)} worker{'s' if e.get('workers', 2) != 1 else ''}; "
         f"{versions_line(e['versions'])}; {e['machine']}; regenerate with "
         f"`{command}`."
     )
@@ -198,12 +201,118 @@ def blocks(results: dict) -> dict[str, str]:
         command = f"python tools/regen_results.py --spatial-only --spatial-evaluation {se['scenes']}"
         out["spatial-evaluation"] = evaluation_table(se, command, switches=True)
         out["spatial-assist-bench"] = spatial_assist_text(se["assist"], se["versions"], se["machine"])
+    if "arm" in results:
+        out.update(arm_blocks(results["arm"]))
     if "spatial" in results:
         out["spatial-scene-line"] = f"```\n{results['spatial']['line']}\n```"
         out["spatial-bench"] = spatial_text(results["spatial"])
         if "grasps" in results["spatial"]:
             out["spatial-grasps-bench"] = spatial_grasps_text(results["spatial"])
     return out
+
+
+ARM_COMMAND = "python tools/regen_results.py --spatial-only --arm-from DIR"
+
+
+def arm_blocks(a: dict) -> dict[str, str]:
+    """docs/arm.md's blocks: the arm's grasp evaluation, both robots' pick-and-place, the bench."""
+    from mjassist.experiment.place_summary import place_tables_md
+
+    out: dict[str, str] = {}
+    if "evaluation" in a:
+        out["arm-evaluation"] = evaluation_table(a["evaluation"], ARM_COMMAND, switches=True)
+    if "pick_place" in a:
+        lines: list[str] = []
+        for robot, e in a["pick_place"].items():
+            lines += [f"### {'The Jaco arm' if robot == 'jaco' else 'The free-floating gripper'}", ""]
+            lines += place_tables_md(e["summary"]["place"])[2:]  # without its heading
+            grasp = e["summary"]["groups"]
+            lines += [
+                "Grasp success of the same trials (the grasp stage, strict): "
+                + "; ".join(
+                    f"{op}: "
+                    + ", ".join(f"{mode} {_pct(m['grasp_success_rate'])}" for mode, m in g["modes"].items())
+                    for op, g in grasp.items()
+                    if op != "all"
+                )
+                + ".",
+                "",
+                f"Held-out seeds ({_splits(e['summary'])}); "
+                f"{e['summary']['n_trials']} trials in {e['wall_s'] / 60:.0f} min with {e['workers']} worker"
+                f"{'s' if e['workers'] != 1 else ''}; {versions_line(e['versions'])}; {e['machine']}; "
+                f"regenerate with `{ARM_COMMAND}`.",
+                "",
+            ]
+        out["arm-pick-place"] = "\n".join(lines).rstrip()
+    if "bench" in a:
+        out["arm-bench"] = arm_bench_text(a["bench"])
+    return out
+
+
+def _splits(summary: dict) -> str:
+    return ", ".join(
+        f"{k}: {v['scenes']} scenes, seeds {v['seed_range'][0]}–{v['seed_range'][1]}"
+        for k, v in summary["splits"].items()
+    )
+
+
+def arm_bench_text(b: dict) -> str:
+    """tools/bench_arm.py's table."""
+    t = b["trials"]
+    lines = [
+        f"`tools/bench_arm.py` ({b['scene']}; {versions_line(b['versions'])}; {b.get('machine', '')}).",
+        "",
+        "| | value | reference |",
+        "|---|---:|---|",
+        f"| mj_step of the arm scene | {b['mj_step_us']:.0f} µs "
+        f"| floating scene {b['floating_mj_step_us']:.0f} µs |",
+        f"| TCP error under a {b['speed_mps']:g} m/s twist, worst of 6 directions | "
+        f"{b['worst_max_error_mm']:.1f} mm | goal ≤ 5 mm |",
+        f"| IK tick (command law + mink QP), median / p99 | {b['ik_tick_ms']['median']:.2f} / "
+        f"{b['ik_tick_ms']['p99']:.2f} ms | goal ≤ 1 ms; {b['ik_tick_over_control_step_physics']:.2f}× "
+        "the control step's 20 mj_steps |",
+        f"| whole trials without video (arm) | {t['jaco']['real_time_factor']:.1f}× real time | "
+        f"floating {t['floating']['real_time_factor']:.1f}×; goal ≥ 5× |",
+        "| trial setup per scene (sensing, grasps, plan; arm checks) | "
+        f"{t['jaco']['setup_s_per_scene']:.1f} s | floating {t['floating']['setup_s_per_scene']:.1f} s |",
+    ]
+    return "\n".join(lines)
+
+
+def read_arm_runs(folder: Path) -> dict:
+    """results["arm"] from the outputs of the commands docs/arm.md lists, run into ``folder``:
+    eval_arm/, pp_jaco/, pp_floating/ (each with summary.json, and a <name>.log of the CLI's output
+    whose last lines say the wall time), bench_arm.json, and runs.json ({name: {"workers": N}})."""
+    from mjassist.provenance import versions
+
+    runs = json.loads((folder / "runs.json").read_text()) if (folder / "runs.json").is_file() else {}
+
+    def run_of(name: str) -> dict:
+        out = folder / name
+        summary = json.loads((out / "summary.json").read_text())
+        text = (folder / f"{name}.log").read_text()
+        took = re.findall(r"trials on \d+ \w+ scenes in (\d+) s", text)
+        workers = int(runs.get(name, {}).get("workers", 1))
+        return {
+            "summary": summary,
+            "wall_s": float(took[-1]) if took else float("nan"),
+            "scenes": summary["n_scenes"],
+            "workers": workers,
+            "versions": versions(),
+            "machine": machine(),
+        }
+
+    arm: dict = {}
+    if (folder / "eval_arm" / "summary.json").is_file():
+        arm["evaluation"] = run_of("eval_arm")
+    pick = {
+        r: run_of(f"pp_{r}") for r in ("jaco", "floating") if (folder / f"pp_{r}" / "summary.json").is_file()
+    }
+    if pick:
+        arm["pick_place"] = pick
+    if (folder / "bench_arm.json").is_file():
+        arm["bench"] = json.loads((folder / "bench_arm.json").read_text()) | {"machine": machine()}
+    return arm
 
 
 def spatial_assist_text(b: dict, v: dict, where: str) -> str:
@@ -395,6 +504,13 @@ def main() -> int:
         help="run only the spatial parts asked for; keep every planar figure from docs/results.json",
     )
     parser.add_argument(
+        "--arm-from",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="the Jaco arm's figures (docs/arm.md) from the outputs of the runs that page lists, in DIR",
+    )
+    parser.add_argument(
         "--executors",
         action="store_true",
         help="also benchmark the executors on 30 held-out scenes of the default evaluation (about 10 min)",
@@ -447,6 +563,8 @@ def main() -> int:
             }
         if args.executors:
             results["executors"] = bench("bench_executors.py", "--split", "test", "--scenes", "30", cwd=cwd)
+        if args.arm_from is not None:
+            results["arm"] = read_arm_runs(args.arm_from)
         if args.spatial:
             results["spatial"] = {
                 "line": mjassist("scene", "--world", "spatial", cwd=cwd),
@@ -468,6 +586,7 @@ def main() -> int:
             ("evaluation", not args.evaluation),
             ("executors", not args.executors),
             ("spatial", not args.spatial),
+            ("arm", args.arm_from is None),
         )
         for key, kept in kept_keys:
             if kept and key in previous:
