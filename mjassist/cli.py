@@ -182,6 +182,16 @@ def _add_scene_source(p: argparse.ArgumentParser, *, seed: int = 0, objects: int
     )
 
 
+def _add_task(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--task",
+        choices=("grasp", "pick-place"),
+        default="grasp",
+        help="grasp: reach, grasp and lift (default); pick-place: then carry the object to a marked "
+        "region of the table and release it (--world spatial)",
+    )
+
+
 def _add_size(p: argparse.ArgumentParser, width: int, height: int, what: str) -> None:
     from mjassist.resources import offscreen_size
 
@@ -846,26 +856,14 @@ def build_parser() -> argparse.ArgumentParser:
         "demo", help="the main job: one assisted trial by a simulated participant, video and rerun"
     )
     _add_trial_options(p, seed=2, objects=6)
-    p.add_argument(
-        "--task",
-        choices=("grasp", "pick-place"),
-        default="grasp",
-        help="grasp: reach, grasp and lift (default); pick-place: then carry the object to a marked "
-        "region of the table and release it (--world spatial)",
-    )
+    _add_task(p)
     p.set_defaults(func=cmd_trial, video=True, rerun=True)
 
     p = sub.add_parser("trial", help="one trial: a scene, a target, an operator, a mode")
     _add_trial_options(p, seed=0, objects=8)
     p.add_argument("--video", action="store_true", help="also write trial.mp4")
     p.add_argument("--rerun", action="store_true", help="also write trial.rrd")
-    p.add_argument(
-        "--task",
-        choices=("grasp", "pick-place"),
-        default="grasp",
-        help="grasp: reach, grasp and lift (default); pick-place: then carry the object to a marked "
-        "region of the table and release it (--world spatial)",
-    )
+    _add_task(p)
     p.set_defaults(func=cmd_trial)
 
     p = sub.add_parser(
@@ -914,13 +912,7 @@ def build_parser() -> argparse.ArgumentParser:
         out="out/evaluate",
         after_operators=_add_ablation_options,
     )
-    p.add_argument(
-        "--task",
-        choices=("grasp", "pick-place"),
-        default="grasp",
-        help="grasp: reach, grasp and lift (default); pick-place: then carry the object to a marked "
-        "region of the table and release it (--world spatial)",
-    )
+    _add_task(p)
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser(

@@ -31,11 +31,11 @@ from mjassist.assistance.spatial_assist import SpatialAssistant
 from mjassist.assistance.spatial_command import SpatialUserInput
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
 from mjassist.experiment.operators import STOP
-from mjassist.experiment.phases import LIFT_SPEED_M_S, Phase, Verdict
+from mjassist.experiment.phases import LIFT_SPEED_M_S, Verdict
 from mjassist.experiment.place import PlacePlan, PlaceRegion, place_regions, placed_on, plan_place
 from mjassist.experiment.spatial_keys import SpatialKeyInput, SpatialObservation, SpatialOperator
 from mjassist.experiment.spatial_setup import SpatialTrialSetup
-from mjassist.experiment.spatial_trial import SPATIAL_TRIAL_PHASES, SpatialTrialStepper
+from mjassist.experiment.spatial_trial import SpatialTrialStepper, grasp_stage
 from mjassist.experiment.strict import StrictMetrics, strict_metrics
 from mjassist.experiment.trial import DEFAULT_TIMEOUT_S, OBSERVE_S
 from mjassist.experiment.trial_log import TrialLog
@@ -238,31 +238,12 @@ def run_pick_place_trial(
     regions = place_regions(scene, setup.seed)
     if intended_region is not None and not 0 <= intended_region < len(regions):
         raise InvalidArgumentError(f"intended_region must be in 0..{len(regions) - 1}; got {intended_region}")
-    data = scene.new_data()
-    grip = scene.gripper
-    assistant: SpatialAssistant = setup.plan.assistant(mode, **assistant_options)  # type: ignore[assignment]
-    assistant.reset(grip.tcp_pose(data), grip.aperture(data))
-    operator.reset(setup.intended_pose)
-    trial = SpatialTrialStepper(setup, data, assistant)
-    steps = math.ceil(timeout_s / trial.dt)
-    after = math.ceil((SPATIAL_TRIAL_PHASES.after_close_s + OBSERVE_S) / trial.dt) + 1
+    trial = grasp_stage(setup, mode, operator, timeout_s=timeout_s, **assistant_options)
+    data, grip = trial.data, scene.gripper
 
     def observe(i: int) -> SpatialKeyInput:
         return operator.act(SpatialObservation(i * trial.dt, grip.tcp_pose(data), grip.aperture(data)))
 
-    for i in range(steps + after):
-        keys = SpatialKeyInput()
-        if trial.phase is Phase.REACH:
-            if i >= steps:
-                trial.timeout(timeout_s)
-                break
-            keys = observe(i)
-        if not trial.tick(keys, getattr(operator, "velocity", None)):
-            break
-        trial.step_physics(trial.n_sub)
-        check_health(trial.model, data)
-    if trial.phase in (Phase.GRIP, Phase.LIFT, Phase.HOLD):
-        trial.judge()
     place_start = len(trial.rec.time)
     stage: _PlaceStage | None = None
     if trial.verdict is Verdict.SUCCESS:

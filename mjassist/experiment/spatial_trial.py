@@ -165,6 +165,21 @@ def run_spatial_trial(
 ) -> TrialLog:
     """Run one spatial trial; returns its log (``strict_metrics(log)`` for the numbers)."""
     mode = Mode.parse(mode)
+    trial = grasp_stage(setup, mode, operator, timeout_s=timeout_s, **assistant_options)
+    return trial.trial_log(mode, operator.name, timeout_s)
+
+
+def grasp_stage(
+    setup: SpatialTrialSetup,
+    mode: Mode,
+    operator: SpatialOperator,
+    *,
+    timeout_s: float = DEFAULT_TIMEOUT_S,
+    **assistant_options: Any,
+) -> SpatialTrialStepper:
+    """The reach, grasp, lift, hold and observation of one trial on a fresh ``MjData``, judged;
+    the stepper holds the data and the record (``run_spatial_trial`` logs it, the pick-and-place
+    trial goes on from it)."""
     if not isinstance(setup, SpatialTrialSetup):
         raise InvalidTypeError(f"setup must be a SpatialTrialSetup; got {type(setup).__name__}")
     if not (math.isfinite(timeout_s) and 0.0 < timeout_s <= 600.0):
@@ -190,4 +205,4 @@ def run_spatial_trial(
         check_health(trial.model, data)
     if trial.phase in (Phase.GRIP, Phase.LIFT, Phase.HOLD):
         trial.judge()
-    return trial.trial_log(mode, operator.name, timeout_s)
+    return trial
