@@ -151,3 +151,24 @@ def test_the_cli_runs_a_pick_and_place_trial_and_refuses_it_in_the_plane(tmp_pat
     assert main(["trial", "--task", "pick-place", "--out", str(tmp_path / "p")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--world spatial" in err[0]
+
+
+def test_the_log_records_the_regions_and_the_video_draws_them(bayes):
+    import dataclasses
+
+    from mjassist.viz.spatial_video import SpatialTrialRenderer
+
+    log = bayes.trial
+    assert log.place_regions.shape == (2, 3) and log.intended_region == bayes.intended_region
+    np.testing.assert_allclose(log.place_regions[:, :2], [r.centre_m for r in bayes.regions])
+    bare = dataclasses.replace(log, place_regions=np.zeros((0, 3)))
+    with (
+        SpatialTrialRenderer(log, width=160, height=120) as a,
+        SpatialTrialRenderer(bare, width=160, height=120) as b,
+    ):
+        drawn, plain = a.frame(0).astype(int), b.frame(0).astype(int)
+    changed = np.any(drawn != plain, axis=-1)
+    assert changed.sum() > 20  # the two regions' boxes
+    # where they differ the regions' colours lift green or blue over the table's brown
+    delta = (drawn - plain)[changed].mean(axis=0)
+    assert delta[1] > 0 or delta[2] > 0

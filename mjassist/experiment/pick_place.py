@@ -252,7 +252,7 @@ def run_pick_place_trial(
             intended_region = stage.choose_region(setup.seed)
         if intended_region < 0:  # an arm that can take the object to no region: over here
             trial.rec.event(place_start * trial.dt, "misplaced", "no region within the arm's reach")
-            log = trial.trial_log(mode, operator.name, timeout_s)
+            log = _with_regions(trial.trial_log(mode, operator.name, timeout_s), regions, -1)
             return PickPlaceLog(
                 log, place_start, regions, -1, stage.plan, np.zeros(0, np.int64), np.zeros((0, 0))
             )
@@ -274,7 +274,7 @@ def run_pick_place_trial(
             trial.step_physics(trial.n_sub)
             check_health(trial.model, data)
         _judge_place(trial, stage, regions, intended_region)
-    log = trial.trial_log(mode, operator.name, timeout_s)
+    log = _with_regions(trial.trial_log(mode, operator.name, timeout_s), regions, intended_region)
     if stage is None:
         return PickPlaceLog(log, place_start, regions, -1, None, np.zeros(0, np.int64), np.zeros((0, 0)))
     assert intended_region is not None  # chosen when the place stage began
@@ -283,6 +283,12 @@ def run_pick_place_trial(
     return PickPlaceLog(
         log, place_start, regions, intended_region, stage.plan, np.array(stage.selected, np.int64), belief
     )
+
+
+def _with_regions(log: TrialLog, regions: tuple[PlaceRegion, ...], intended: int | None) -> TrialLog:
+    """``log`` with the regions and the intended one recorded (drawn in its video)."""
+    table = np.array([[*r.centre_m, r.half_size_m] for r in regions], dtype=np.float64).reshape(-1, 3)
+    return dataclasses.replace(log, place_regions=table, intended_region=-1 if intended is None else intended)
 
 
 def _judge_place(

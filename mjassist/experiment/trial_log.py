@@ -73,7 +73,9 @@ class TrialLog:
     assistance key runs in two; empty in logs made before it was recorded: ``modes`` fills it
     with ``mode``). ``step_phase`` (n,) the phase (a ``Phase`` value: reach, grip, lift, hold,
     done; in pick-and-place then carry, release, retreat, settle) each step ended in (empty in
-    older logs: ``phases`` gives "" then).
+    older logs: ``phases`` gives "" then). A pick-and-place trial's ``place_regions`` (r, 3):
+    each region's centre (x, y) on the table and half size, m, and the ``intended_region`` (-1
+    none); empty in grasp trials.
     """
 
     scene: Scene
@@ -101,6 +103,8 @@ class TrialLog:
     timeout_s: float = math.nan
     step_mode: np.ndarray = field(default_factory=lambda: np.zeros(0, "<U9"))
     step_phase: np.ndarray = field(default_factory=lambda: np.zeros(0, "<U7"))
+    place_regions: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
+    intended_region: int = -1
 
     @property
     def modes(self) -> np.ndarray:

@@ -198,6 +198,10 @@ class SceneDrawer:
             if geom is not None:
                 mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_LINE, width, a, b)
 
+    def draw_flat_box(self, centre: ArrayLike, half_sizes: ArrayLike, rgba: ArrayLike) -> None:
+        """An axis-aligned box centred at ``centre`` (3,) with ``half_sizes`` (3,), world m."""
+        self._add(mujoco.mjtGeom.mjGEOM_BOX, half_sizes, centre, rgba)
+
     def draw_arrow3d(
         self, start: ArrayLike, end: ArrayLike, rgba: ArrayLike, radius_m: float = 0.002
     ) -> None:

@@ -102,6 +102,10 @@ AZIMUTHS_DEG = (90.0, 120.0, 60.0)
 PANEL_LINES = 3  # the text panel's lines (reserved above the framed content)
 OUTCOMES = ("success", "timeout", "abandoned")  # events that stay in the panel once they happened
 DROP_SHADOW_RGBA = (0.0, 0.0, 0.0, 0.35)
+# Pick-and-place: the table's marked regions, flat boxes 1 mm over the top (the intended one green).
+REGION_RGBA = (0.25, 0.55, 0.95, 0.35)
+INTENDED_REGION_RGBA = (0.2, 0.8, 0.35, 0.55)
+REGION_THICK_M = 0.001
 # What the drop shadow falls on: the objects (geom group 0) and the table (1), not the hand (2, 3).
 SHADOW_GROUPS = np.array([1, 1, 0, 0, 0, 0], np.uint8)
 LABEL_BESIDE_PX = 6.0  # a candidate's label starts this far right of its marker's centre (at 480 px)
@@ -254,6 +258,10 @@ class SpatialTrialRenderer:
     def _draw(self, i: int) -> None:
         r, log, px, w = self._renderer, self.log, self._px, self._w
         bank, hand = self.bank, self.scene.hand
+        for k, (x, y, half) in enumerate(log.place_regions):  # pick-and-place: the marked regions
+            shade = INTENDED_REGION_RGBA if k == log.intended_region else REGION_RGBA
+            z = self.scene.table_top_z_m + REGION_THICK_M
+            r.draw_flat_box((x, y, z), (half, half, REGION_THICK_M), shade)
         selected = int(log.selected[i])
         closed = log.time_s[i] >= self._close_s
         for k, (path, rgba) in enumerate(zip(self._paths, self._rgba, strict=True)):
