@@ -11,7 +11,9 @@ without a display; importing mjassist changes no environment)::
     pixels = env.physics.render(240, 320, camera_id="front")
 
 Domains: ``planar_grasp`` and ``spatial_grasp`` (its SE(3) counterpart), each with tasks
-``manual``, ``assisted``, ``grasp_target`` (see their modules).
+``manual``, ``assisted``, ``grasp_target`` (see their modules); ``spatial_grasp`` also has them on
+the Jaco arm (``arm_manual``, ``arm_assisted``, ``arm_grasp_target``) and the pick-and-place
+tasks ``pick_place`` and ``arm_pick_place`` (module ``spatial_pick_place``).
 ``ALL_TASKS`` holds every (domain, task) pair; ``BENCHMARKING``, ``EASY``, ``HARD`` and
 ``ASSISTED`` the pairs with that tag; ``TASKS_BY_DOMAIN`` maps a domain to its task names.
 """
@@ -25,7 +27,7 @@ from typing import Any
 
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
 
-from . import planar_grasp, spatial_grasp
+from . import planar_grasp, spatial_grasp, spatial_pick_place  # the last adds to spatial_grasp's SUITE
 
 _DOMAINS: dict[str, ModuleType] = {"planar_grasp": planar_grasp, "spatial_grasp": spatial_grasp}
 
@@ -103,4 +105,5 @@ __all__ = [
     "load",
     "planar_grasp",
     "spatial_grasp",
+    "spatial_pick_place",
 ]

@@ -6,16 +6,24 @@ depth cameras, generates SE(3) candidates from the shipped 3D pinch model and pl
 (``sense_and_plan_spatial``, at most ``MAX_CANDIDATES``) at the environment's control timestep; the
 physics is reloaded with that scene's compiled model at its settled state. A scene without a
 planned grasp is replaced by the next draw. The setup is a ``SpatialTrialSetup``, as trials use.
-Setting an episode up takes about 2-4 s (depth sensing, grasp generation, planning).
+Setting an episode up takes about 2-4 s (depth sensing, grasp generation, planning), about 1 s
+more on the arm.
 
-The gripper is free-floating: it moves through its mocap command law
-(``SpatialGripperIndex.command``: a TCP velocity, an orientation target, an aperture), applied once
-per control step, as in ``run_spatial_trial``. Tasks:
+Two embodiments carry the gripper (the task's ``robot``). The ``arm_*`` tasks are the floating
+tasks with the scene carried by the Kinova Jaco arm (``SpatialScene.with_robot("jaco")``, then
+``sense_and_plan_spatial``, whose plan keeps the candidates the arm can reach along paths its
+links can take), the same tags, specs and observations; the gripper's command law is then the
+arm's (``JacoIndex.command``: inverse kinematics at the control rate, the hand turning at 1 rad/s).
+
+The floating gripper moves through its mocap command law (``SpatialGripperIndex.command``: a TCP
+velocity, an orientation target, an aperture), applied once per control step, as in
+``run_spatial_trial``; the arm's takes the same targets. Tasks:
 
 - ``manual``: the action is (vx, vy, vz) m/s of the TCP, each within the command law's
   ``max_speed_mps`` (0.25; the law caps the speed too), (wx, wy, wz) rad/s of world angular
-  velocity, each within ``max_angular_speed_radps`` (2; the rate is capped to it), and ``close``
-  in [0, 1]: above 0.5 the fingers are commanded shut, else open to the episode's start aperture.
+  velocity, each within ``max_angular_speed_radps`` (2 floating, 1 on the arm; the rate is capped
+  to it), and ``close`` in [0, 1]: above 0.5 the fingers are commanded shut, else open to the
+  episode's start aperture.
 - ``assisted``: the action is the user's velocity (vx, vy, vz), each in [-0.1, 0.1] m/s (the
   keypad's speed). A ``SpatialAssistant`` (``mode``, default ``bayes``) turns it into the targets,
   sets the orientation and the fingers and closes on arrival; the system then grips, lifts and
@@ -25,13 +33,19 @@ per control step, as in ``run_spatial_trial``. Tasks:
   grasp), its pose, its intended grasp (its best-ranked candidate) and that candidate in the
   observation; only it counts. In renders (``physics.render``, e.g. camera ``DEFAULT_CAMERA``) it
   is coloured ``TARGET_RGBA`` (magenta).
+- ``arm_manual``, ``arm_assisted``, ``arm_grasp_target``: the same on the arm.
+- ``pick_place`` and ``arm_pick_place`` (``spatial_pick_place``): ``assisted``, then carry the
+  object to a place region and set it down there.
 
 Observations are float64, fixed in shape, the planar ones in 3D: ``tcp_pose`` (7,),
 ``tcp_velocity`` (6,) (linear m/s and angular rad/s, world frame), ``aperture``,
 ``fingertip_touch`` (2,) (the pads), ``succeeded``, ``object_poses`` (n_objects, 7),
-``candidate_poses`` (MAX_CANDIDATES, 7), ``candidate_apertures``, ``candidate_mask``; the assisted
-tasks add ``candidate_costs``, ``candidate_belief``, ``selected`` and ``assistance_weight``;
-``grasp_target`` adds ``target_pose`` (7,), ``target_grasp`` (7,) and ``target_candidate``.
+``candidate_poses`` (MAX_CANDIDATES, 7), ``candidate_apertures``, ``candidate_mask``,
+``reachable`` (1.0 if the last control step's command law followed its targets, 0.0 where the arm
+fell short: reach, joint limits, the table; in every task, always 1.0 for the floating gripper, so
+that both embodiments have one spec per task); the assisted tasks add ``candidate_costs``,
+``candidate_belief``, ``selected`` and ``assistance_weight``; ``grasp_target`` adds
+``target_pose`` (7,), ``target_grasp`` (7,) and ``target_candidate``.
 
 Reward and termination are ``planar_grasp``'s (see its docstring): success (an eligible object
 ``SUCCESS_RISE_M`` = 4 cm above its settled height with both pads on it) is absorbing and pays 1 a
@@ -46,6 +60,7 @@ success (discount 0). Actions outside the spec are clipped to it; non-finite one
 
 from __future__ import annotations
 
+import collections
 import functools
 import logging
 import time
@@ -76,8 +91,8 @@ from mjassist.geometry.space import SE3
 from mjassist.grasping.spatial_contact_model import SpatialContactModel
 from mjassist.grasping.spatial_filters import symmetric_rotation_distance
 from mjassist.grasping.spatial_generate import DEFAULT_SAMPLES
+from mjassist.names import Robot
 from mjassist.perception.surface3d import SpatialFeatures
-from mjassist.resources import SPATIAL_SCENE, model_file
 from mjassist.scene.spatial_scene import SpatialScene
 
 from . import planar_grasp
@@ -108,9 +123,13 @@ __all__ = [
     "RandomPolicy",
     "ScriptedPolicy",
     "SpatialGraspTask",
+    "arm_assisted",
+    "arm_grasp_target",
+    "arm_manual",
     "assisted",
     "grasp_target",
     "manual",
+    "plan_scene",
 ]
 
 log = logging.getLogger(__name__)
@@ -133,11 +152,18 @@ def shipped_contact_model() -> SpatialContactModel:
 
 
 def plan_scene(
-    seed: int, n_objects: int, *, verify: bool, n_samples: int, dt_s: float
+    seed: int,
+    n_objects: int,
+    *,
+    verify: bool,
+    n_samples: int,
+    dt_s: float,
+    robot: Robot = Robot.FLOATING,
 ) -> tuple[SpatialScene, SpatialFeatures, SpatialAssistancePlan]:
-    """The scene of ``seed``, sensed and planned (at most ``MAX_CANDIDATES``): a pure function of
-    its arguments. SceneError if the seed gives no settled scene."""
-    scene = SpatialScene.generate(seed, n_objects)
+    """The scene of ``seed`` with its gripper carried by ``robot``, sensed and planned (at most
+    ``MAX_CANDIDATES``): a pure function of its arguments. SceneError if the seed gives no settled
+    scene (or the arm's scene does not settle)."""
+    scene = SpatialScene.generate(seed, n_objects).with_robot(robot)
     features, plan = sense_and_plan_spatial(
         scene,
         shipped_contact_model(),
@@ -148,6 +174,16 @@ def plan_scene(
         dt_s=dt_s,
     )
     return scene, features, plan
+
+
+def _after(items: dict[str, Any], key: str, name: str, value: Any) -> Any:
+    """``items`` (a dict or OrderedDict, of the same type) with ``name: value`` inserted after ``key``."""
+    out = type(items)()
+    for k, v in items.items():
+        out[k] = v
+        if k == key:
+            out[name] = value
+    return out
 
 
 def _spatial(shapes: dict[str, tuple[int, ...]]) -> dict[str, tuple[int, ...]]:
@@ -161,7 +197,12 @@ def _spatial(shapes: dict[str, tuple[int, ...]]) -> dict[str, tuple[int, ...]]:
 class SpatialGraspTask(GraspTask):
     """``GraspTask`` in SE(3): the spatial episode, observations of 7-number poses, the reward's
     distances in space. What is world-agnostic (settings, observations, the success test, the
-    absorbing success, the action checks) is ``GraspTask``'s."""
+    absorbing success, the action checks) is ``GraspTask``'s. ``robot`` carries the gripper."""
+
+    def __init__(self, *, robot: Robot | str = Robot.FLOATING, **kwargs: Any) -> None:
+        self.robot = Robot.parse(robot)
+        self._reachable = True
+        super().__init__(**kwargs)
 
     @property
     def spatial_episode(self) -> SpatialTrialSetup:
@@ -181,6 +222,7 @@ class SpatialGraspTask(GraspTask):
         self._grasp_in_object = se3.between(self._poses0[owner], self._grasp_pose)
         self._static = self._static_observations(ep)
         self._succeeded = False
+        self._reachable = True
         if self.targeted:
             physics.paint_object(ep.object_names[ep.target_object], TARGET_RGBA)
         self._start(physics)  # type: ignore[arg-type]
@@ -197,6 +239,7 @@ class SpatialGraspTask(GraspTask):
                     verify=self.verify,
                     n_samples=self.n_samples,
                     dt_s=self.control_timestep,
+                    robot=self.robot,
                 )
             except SceneError as err:
                 log.debug("spatial scene seed %d rejected: %s", seed, err)
@@ -232,7 +275,19 @@ class SpatialGraspTask(GraspTask):
         return obs
 
     def observation_shapes(self) -> dict[str, tuple[int, ...]]:
-        return _spatial(super().observation_shapes())
+        shapes = _spatial(super().observation_shapes())
+        return _after(shapes, "candidate_mask", "reachable", ())
+
+    def get_observation(self, physics: Physics) -> collections.OrderedDict[str, Any]:  # type: ignore[override]
+        obs = super().get_observation(physics)  # type: ignore[arg-type]
+        if self._episode is not None and "reachable" not in obs:  # GraspTask's block ends at the mask
+            obs = _after(obs, "candidate_mask", "reachable", np.float64(self._reachable))
+        return obs
+
+    def apply_targets(self, physics: Physics, targets: FloatArray) -> None:
+        """``targets`` (8,) through the gripper's command law for one control step; ``reachable``
+        keeps whether the law followed them."""
+        self._reachable = physics.apply_targets(targets, self.control_timestep)
 
     def grasp_poses(self, physics: Physics) -> FloatArray:  # type: ignore[override]
         """(m, 7) the planned grasps moved with their objects since the episode began."""
@@ -297,7 +352,7 @@ class Manual(SpatialGraspTask):
             quat = integrate_world_rate(physics.target_quaternion(), rate, self.control_timestep)
             aperture = physics.hand.min_aperture_m if a[6] > CLOSE_THRESHOLD else self._open_m
             targets = np.concatenate([a[:3], quat, [aperture]])
-        physics.apply_targets(targets, self.control_timestep)
+        self.apply_targets(physics, targets)
 
     def _on_success(self, physics: Physics) -> None:  # type: ignore[override]
         self._hold_at = physics.tcp_pose()[:3]
@@ -338,7 +393,7 @@ class Assisted(planar_grasp.Assisted, SpatialGraspTask):
         else:  # the system grips, lifts and holds; the agent's actions are ignored
             phases.advance(tcp)
             self._targets[:3] = phases.velocity(tcp)
-        physics.apply_targets(self._targets, self.control_timestep)
+        self.apply_targets(physics, self._targets)
 
 
 class GraspTarget(planar_grasp.GraspTarget, Assisted):
@@ -394,14 +449,16 @@ def _make(
     task_type: type[SpatialGraspTask],
     time_limit: float,
     environment_kwargs: dict[str, Any] | None,
+    *,
+    robot: Robot = Robot.FLOATING,
     **task_kwargs: Any,
 ) -> control.Environment:
-    """The environment of a ``task_type`` task on the empty spatial scene (the first reset loads
-    the first clutter), its settings checked first; the task plans at the environment's control
-    timestep."""
-    physics = Physics.from_xml_path(str(model_file(SPATIAL_SCENE)))
+    """The environment of a ``task_type`` task on the empty spatial scene with ``robot`` (the first
+    reset loads the first clutter), its settings checked first; the task plans at the
+    environment's control timestep."""
+    physics = Physics.empty(robot)
     settings = environment_settings(time_limit, environment_kwargs, physics.timestep())
-    task = task_type(**task_kwargs)
+    task = task_type(robot=robot, **task_kwargs)
     env = control.Environment(physics, task, **settings)
     task.control_timestep = env.control_timestep()
     return env
@@ -466,6 +523,76 @@ def grasp_target(
         GraspTarget,
         time_limit,
         environment_kwargs,
+        mode=mode,
+        n_objects=n_objects,
+        verify=verify,
+        n_samples=n_samples,
+        random=random,
+    )
+
+
+@SUITE.add("hard")
+def arm_manual(
+    time_limit: float = DEFAULT_TIME_LIMIT_S,
+    random: int | np.random.RandomState | np.random.Generator | None = None,
+    n_objects: int = DEFAULT_OBJECTS,
+    verify: bool = False,
+    n_samples: int = DEFAULT_SAMPLES,
+    environment_kwargs: dict[str, Any] | None = None,
+) -> control.Environment:
+    """``manual`` with the gripper on the Jaco arm (the hand turns at up to 1 rad/s)."""
+    return _make(
+        Manual,
+        time_limit,
+        environment_kwargs,
+        robot=Robot.JACO,
+        n_objects=n_objects,
+        verify=verify,
+        n_samples=n_samples,
+        random=random,
+    )
+
+
+@SUITE.add("easy", "assisted")
+def arm_assisted(
+    time_limit: float = DEFAULT_TIME_LIMIT_S,
+    random: int | np.random.RandomState | np.random.Generator | None = None,
+    n_objects: int = DEFAULT_OBJECTS,
+    mode: str = "bayes",
+    verify: bool = False,
+    n_samples: int = DEFAULT_SAMPLES,
+    environment_kwargs: dict[str, Any] | None = None,
+) -> control.Environment:
+    """``assisted`` with the gripper on the Jaco arm."""
+    return _make(
+        Assisted,
+        time_limit,
+        environment_kwargs,
+        robot=Robot.JACO,
+        mode=mode,
+        n_objects=n_objects,
+        verify=verify,
+        n_samples=n_samples,
+        random=random,
+    )
+
+
+@SUITE.add("benchmarking", "assisted")
+def arm_grasp_target(
+    time_limit: float = DEFAULT_TIME_LIMIT_S,
+    random: int | np.random.RandomState | np.random.Generator | None = None,
+    n_objects: int = DEFAULT_OBJECTS,
+    mode: str = "bayes",
+    verify: bool = False,
+    n_samples: int = DEFAULT_SAMPLES,
+    environment_kwargs: dict[str, Any] | None = None,
+) -> control.Environment:
+    """``grasp_target`` with the gripper on the Jaco arm."""
+    return _make(
+        GraspTarget,
+        time_limit,
+        environment_kwargs,
+        robot=Robot.JACO,
         mode=mode,
         n_objects=n_objects,
         verify=verify,

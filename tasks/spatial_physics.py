@@ -1,6 +1,8 @@
 """The ``spatial_grasp`` domain's physics: named accessors, so rewards read like prose (the planar
 ``planar_physics`` in SE(3)). An episode's setup is a
-``mjassist.experiment.spatial_setup.SpatialTrialSetup``.
+``mjassist.experiment.spatial_setup.SpatialTrialSetup``. ``Physics.empty(robot)`` is the table
+without clutter, its gripper free-floating or on the Jaco arm (at home), so that an environment's
+specs (the manual task's angular bound) are its embodiment's before the first episode.
 
 Poses are (7,) = (x, y, z, qw, qx, qy, qz) in the world (m, unit quaternion with qw >= 0).
 """
@@ -22,6 +24,8 @@ from mjassist.geometry import se3
 from mjassist.geometry.space import SE3
 from mjassist.hands.spatial import SpatialGripperIndex
 from mjassist.hands.spatial_hand import SpatialHand
+from mjassist.names import Robot
+from mjassist.resources import SPATIAL_SCENE, model_file
 from mjassist.scene.spatial_scene import SpatialScene
 
 from .planar_physics import TARGET_RGBA, TIP_SUCCESS_RGBA
@@ -36,6 +40,33 @@ PAD_MATERIAL = "spatial_pad_mat"  # visualize_reward tints the pads (models/spat
 
 class Physics(mujoco.Physics):
     """Physics of one spatial clutter scene with named accessors for the gripper and the objects."""
+
+    @classmethod
+    def empty(cls, robot: Robot | str = Robot.FLOATING) -> Physics:
+        """The shipped spatial scene without clutter, the gripper carried by ``robot`` ("floating"
+        or "jaco": the arm at its home posture, the fingers open); the first ``load_scene`` replaces it."""
+        robot = Robot.parse(robot)
+        path = str(model_file(SPATIAL_SCENE))
+        if robot is Robot.FLOATING:
+            return cls.from_xml_path(path)
+        # mink and the arm's model only when an arm is asked for
+        from mjassist.hands.arm_ik import ArmIK
+        from mjassist.hands.jaco import JacoIndex
+        from mjassist.hands.jaco_model import HOME_Q_RAD, add_jaco, strip_floating_gripper
+        from mjassist.scene.arm_scene import table_box
+
+        spec = mj.MjSpec.from_file(path)
+        for key in list(spec.keys):  # the floating gripper's home key: its sizes go with the gripper
+            spec.delete(key)
+        strip_floating_gripper(spec)
+        add_jaco(spec)
+        physics = cls.from_model(wrapper.MjModel(spec.compile()))
+        model, data = physics.model.ptr, physics.data.ptr
+        grip = JacoIndex.from_model(model, ArmIK(*table_box(model)))
+        grip.set_joint_angles(data, HOME_Q_RAD, grip.aperture_range_m[1])
+        mj.mj_forward(model, data)
+        physics._gripper = grip
+        return physics
 
     def load_scene(self, scene: SpatialScene) -> None:
         """Swap in a copy of ``scene``'s compiled model at its settled state (the mocap target
@@ -96,6 +127,15 @@ class Physics(mujoco.Physics):
         ids = [self.model.name2id(n, "body") for n in names]
         poses = np.concatenate([self.data.xpos[ids], self.data.xquat[ids]], axis=1).reshape(len(names), 7)
         return SE3.normalize(poses)
+
+    def object_velocities(self, names: list[str]) -> FloatArray:
+        """(n, 3) world linear velocities (m/s) of the named objects' bodies."""
+        out, v = np.zeros((len(names), 3)), np.zeros(6)
+        for i, name in enumerate(names):
+            body = self.model.name2id(name, "body")
+            mj.mj_objectVelocity(self.model.ptr, self.data.ptr, mj.mjtObj.mjOBJ_BODY, body, v, 0)
+            out[i] = v[3:]  # MuJoCo gives (angular, linear)
+        return out
 
     def object_heights(self, names: list[str]) -> FloatArray:
         """(n,) world z of the named objects' body origins, m."""

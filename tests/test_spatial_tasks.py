@@ -1,16 +1,20 @@
 """The ``spatial_grasp`` domain (mjassist.tasks): dm_env conformance, the specs, determinism, no
 memory shared between environments, non-finite actions rejected, a scripted policy that succeeds
-(the success-dominant reward is reachable), a failed grasp ending the episode, and renders.
+(the success-dominant reward is reachable), a failed grasp ending the episode, and renders. The
+suite checks run on every task of the domain (the floating ones, their ``arm_*`` variants on the
+Jaco arm, and the pick-and-place tasks, whose own checks are in test_spatial_pick_place_task.py).
 
-Setting an episode up costs about 2 s (depth sensing, grasp generation, planning), so the checks
-that are not about the setup itself reuse plans: ``cached_plans`` memoises ``plan_scene`` (a pure
-function of the scene seed and the settings; the determinism test runs without it). Scenes are
-small (3 objects), episodes short (0.4 s, 10 steps) except the scripted ones (6 s).
+Setting an episode up costs about 2 s (depth sensing, grasp generation, planning; about 1 s more
+on the arm), so the checks that are not about the setup itself reuse plans: ``cached_plans``
+memoises ``plan_scene`` (a pure function of the scene seed, the settings and the robot; the
+determinism tests run without it). Scenes are small (3 objects), episodes short (0.4 s, 10 steps)
+except the scripted ones (6 s).
 """
 
 from __future__ import annotations
 
 import functools
+import inspect
 import math
 import unittest
 from collections.abc import Callable, Iterator
@@ -27,6 +31,8 @@ import mjassist as mja
 from mjassist import tasks
 from mjassist.experiment.phases import Phase
 from mjassist.experiment.spatial_setup import SpatialTrialSetup
+from mjassist.hands.jaco import JacoIndex
+from mjassist.names import Robot
 
 spatial_grasp = tasks.spatial_grasp
 spatial_physics = tasks.spatial_physics
@@ -34,7 +40,10 @@ MAX_CANDIDATES = spatial_grasp.MAX_CANDIDATES
 RandomPolicy, ScriptedPolicy = spatial_grasp.RandomPolicy, spatial_grasp.ScriptedPolicy
 
 DOMAIN = "spatial_grasp"
-TASK_NAMES = ("manual", "assisted", "grasp_target")
+GRASP_TASKS = ("manual", "assisted", "grasp_target")
+ARM_TASKS = tuple(f"arm_{t}" for t in GRASP_TASKS)
+PICK_PLACE_TASKS = ("pick_place", "arm_pick_place")
+TASK_NAMES = GRASP_TASKS + ARM_TASKS + PICK_PLACE_TASKS  # in the registry's order
 SMALL = {"n_objects": 3}
 SHORT_S = 0.4  # 10 control steps
 SCRIPTED: dict[str, Any] = {
@@ -49,6 +58,15 @@ _cached_plan = functools.cache(spatial_grasp.plan_scene)
 @pytest.fixture
 def cached_plans(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(spatial_grasp, "plan_scene", _cached_plan)
+
+
+def on_arm(task: str) -> bool:
+    return task.startswith("arm_")
+
+
+def kind(task: str) -> str:
+    """The floating task of ``task``: ``arm_assisted`` -> ``assisted``."""
+    return task.removeprefix("arm_")
 
 
 def make(task: str, seed: int | None = 0, time_limit: float = SHORT_S, **kwargs: Any) -> control.Environment:
@@ -110,8 +128,18 @@ def test_the_domain_is_registered_beside_the_planar_one() -> None:
     assert spatial_grasp.__name__ == "mjassist.tasks.spatial_grasp"
     assert tasks.TASKS_BY_DOMAIN[DOMAIN] == TASK_NAMES
     assert {(DOMAIN, t) for t in TASK_NAMES} <= set(tasks.ALL_TASKS)
-    assert (DOMAIN, "manual") in tasks.HARD and (DOMAIN, "grasp_target") in tasks.BENCHMARKING
-    assert {(DOMAIN, "assisted"), (DOMAIN, "grasp_target")} <= set(tasks.ASSISTED)
+    assert {(DOMAIN, "manual"), (DOMAIN, "arm_manual")} == {p for p in tasks.HARD if p[0] == DOMAIN}
+    assert {(DOMAIN, "assisted"), (DOMAIN, "arm_assisted")} == {p for p in tasks.EASY if p[0] == DOMAIN}
+    assert {(DOMAIN, t) for t in ("grasp_target", "arm_grasp_target", *PICK_PLACE_TASKS)} == {
+        p for p in tasks.BENCHMARKING if p[0] == DOMAIN
+    }
+    assert {(DOMAIN, t) for t in TASK_NAMES if kind(t) != "manual"} == {
+        p for p in tasks.ASSISTED if p[0] == DOMAIN
+    }
+    assert set(spatial_grasp.SUITE.tagged("pick_place")) == set(PICK_PLACE_TASKS)
+    for task in ARM_TASKS:  # the floating task's settings, the robot fixed
+        arm, floating = (inspect.signature(spatial_grasp.SUITE[t]).parameters for t in (task, kind(task)))
+        assert list(arm) == list(floating) and "robot" not in arm
     with pytest.raises(mja.InvalidArgumentError, match=r"unknown task 'reach'.*'manual', 'assisted'"):
         tasks.load(DOMAIN, "reach")
     with pytest.raises(mja.InvalidArgumentError, match="choose one of"):
@@ -138,16 +166,20 @@ def _expected_shapes(task: str) -> dict[str, tuple[int, ...]]:
         "candidate_poses": (k, 7),
         "candidate_apertures": (k,),
         "candidate_mask": (k,),
+        "reachable": (),
     }
-    if task != "manual":
+    if kind(task) != "manual":
         shapes |= {
             "candidate_costs": (k,),
             "candidate_belief": (k,),
             "selected": (k,),
             "assistance_weight": (),
         }
-    if task == "grasp_target":
+    if kind(task) == "grasp_target":
         shapes |= {"target_pose": (7,), "target_grasp": (7,), "target_candidate": (k,)}
+    if kind(task) == "pick_place":
+        r = tasks.spatial_pick_place.N_REGIONS
+        shapes |= {"region_centres": (r, 2), "intended_region": (r,), "carrying": (), "place_belief": (r,)}
     return shapes
 
 
@@ -160,9 +192,11 @@ def test_specs_observations_and_the_episode_setup(task: str) -> None:
     assert list(spec) == list(_expected_shapes(task))  # in the documented order
     action = env.action_spec()
     assert isinstance(action, dm_env.specs.BoundedArray) and action.dtype == np.float64
-    grip = env.physics.gripper
-    if task == "manual":
+    grip = env.physics.gripper  # before the first episode: the empty scene's, its embodiment's
+    assert isinstance(grip, JacoIndex) == on_arm(task)
+    if kind(task) == "manual":
         v, w = grip.max_speed_mps, grip.max_angular_speed_radps
+        assert (v, w) == (0.25, 1.0 if on_arm(task) else 2.0)
         np.testing.assert_array_equal(action.maximum, [v, v, v, w, w, w, 1.0])
         np.testing.assert_array_equal(action.minimum, [-v, -v, -v, -w, -w, -w, 0.0])
     else:
@@ -176,14 +210,18 @@ def test_specs_observations_and_the_episode_setup(task: str) -> None:
         if not time_step.first():
             assert isinstance(time_step.reward, float) and 0.0 <= time_step.reward <= 1.0
         np.testing.assert_allclose(np.linalg.norm(time_step.observation["tcp_pose"][3:]), 1.0, atol=1e-9)
+        assert time_step.observation["reachable"] in (0.0, 1.0)
     ep = env.task.episode
     assert isinstance(ep, SpatialTrialSetup) and ep.setup_time_s > 0.0 and ep.seed < 10**9  # dev seeds only
+    # the cached plan is the robot's own: the cache's key holds the robot
+    assert ep.scene.robot is (Robot.JACO if on_arm(task) else Robot.FLOATING)  # type: ignore[attr-defined]
+    assert env.physics.gripper is ep.scene.gripper and env.action_spec() == action
     m = len(ep.plan.bank)
     np.testing.assert_array_equal(time_step.observation["candidate_mask"], np.arange(MAX_CANDIDATES) < m)
     np.testing.assert_array_equal(
         time_step.observation["candidate_poses"][:m], [g.pose for g in ep.plan.bank.grasps]
     )
-    if task == "grasp_target":
+    if kind(task) == "grasp_target":
         assert ep.targeted and ep.plan.bank.grasps[ep.intended].object_id == ep.target_object
         assert np.argmax(time_step.observation["target_candidate"]) == ep.intended
     else:
@@ -222,7 +260,8 @@ def test_non_finite_actions_raise_one_line_and_change_nothing(task: str) -> None
     env.reset()
     shape = env.action_spec().shape
     env.step(np.full(shape, 0.05))
-    before = (env.physics.data.qpos.copy(), env.physics.data.mocap_pos.copy(), env.physics.data.time)
+    data = env.physics.data
+    before = (data.qpos.copy(), data.ctrl.copy(), data.mocap_pos.copy(), data.userdata.copy(), data.time)
     for bad_value in (np.nan, np.inf, -np.inf):
         for index in (0, shape[0] - 1):
             bad = np.zeros(shape)
@@ -233,7 +272,7 @@ def test_non_finite_actions_raise_one_line_and_change_nothing(task: str) -> None
     with pytest.raises(mja.InvalidArgumentError, match="shape") as info:
         env.step(np.zeros(8))
     assert "\n" not in str(info.value)
-    after = (env.physics.data.qpos, env.physics.data.mocap_pos, env.physics.data.time)
+    after = (data.qpos, data.ctrl, data.mocap_pos, data.userdata, data.time)
     for x, y in zip(before, after, strict=True):
         np.testing.assert_array_equal(x, y)
     assert env.step(np.zeros(shape)).mid()  # still usable within the episode
@@ -260,12 +299,13 @@ def test_out_of_range_actions_are_clipped_to_the_spec(task: str) -> None:
 # -- determinism and the scripted policies (no cache: the whole setup is under test) -----------------------
 
 
-@pytest.mark.parametrize("task", TASK_NAMES)
+@pytest.mark.parametrize("task", GRASP_TASKS + ARM_TASKS)
 def test_the_same_random_gives_the_same_episode_and_the_script_succeeds(task: str) -> None:
     """Two environments of one ``random`` run the scripted policy bit for bit alike (scenes, plans,
     physics, observations, rewards); it succeeds, and the success is absorbing: 1 a step to the
     time limit after shaped rewards of at most MAX_SHAPED_REWARD. ``grasp_target`` runs one of the
-    two with ``visualize_reward``, which changes the colours only."""
+    two with ``visualize_reward``, which changes the colours only. On the arm, every step's
+    command was followed (``reachable``)."""
     visualize = task == "grasp_target"
     envs = [make(task, visualize_reward=visualize and i == 0, **SCRIPTED) for i in range(2)]
     runs = [list(run(env, ScriptedPolicy(env))) for env in envs]
@@ -286,6 +326,8 @@ def test_the_same_random_gives_the_same_episode_and_the_script_succeeds(task: st
     risen = env.physics.object_heights(names) - np.array([o.pose[2] for o in ep.scene.objects])
     held = env.physics.grasping(names) & (risen >= spatial_grasp.SUCCESS_RISE_M)
     assert held[ep.target_object] if ep.targeted else held.any()  # still held at the time limit
+    assert ep.scene.robot is (Robot.JACO if on_arm(task) else Robot.FLOATING)
+    assert all(s.observation["reachable"] == 1.0 for s in steps)
     if visualize:
         pads = [e.physics.named.model.mat_rgba[spatial_physics.PAD_MATERIAL] for e in envs]
         np.testing.assert_allclose(pads[0], spatial_physics.TIP_SUCCESS_RGBA)
@@ -293,8 +335,9 @@ def test_the_same_random_gives_the_same_episode_and_the_script_succeeds(task: st
 
 
 @pytest.mark.usefixtures("cached_plans")
-def test_a_failed_grasp_ends_the_assisted_episode() -> None:
-    env = make("assisted", **SCRIPTED)
+@pytest.mark.parametrize("task", ["assisted", "arm_assisted"])
+def test_a_failed_grasp_ends_the_assisted_episode(task: str) -> None:
+    env = make(task, **SCRIPTED)
     policy, time_step = ScriptedPolicy(env), env.reset()
     while env.task.phase is Phase.REACH:
         time_step = env.step(policy(time_step))

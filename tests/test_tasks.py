@@ -96,11 +96,15 @@ for _domain, _task in PLANAR_TASKS:
 def test_registry_is_importable_from_the_package() -> None:
     assert tasks.__name__ == "mjassist.tasks" and planar_grasp.__name__ == "mjassist.tasks.planar_grasp"
     names = ("manual", "assisted", "grasp_target")
+    spatial = (*names, *(f"arm_{t}" for t in names), "pick_place", "arm_pick_place")
     assert tuple(("planar_grasp", t) for t in names) == PLANAR_TASKS
-    assert PLANAR_TASKS + tuple(("spatial_grasp", t) for t in names) == tasks.ALL_TASKS
+    assert PLANAR_TASKS + tuple(("spatial_grasp", t) for t in spatial) == tasks.ALL_TASKS
     assert sum(len(t) for t in tasks.TASKS_BY_DOMAIN.values()) == len(tasks.ALL_TASKS)
     assert set(tasks.BENCHMARKING) | set(tasks.EASY) | set(tasks.HARD) == set(tasks.ALL_TASKS)
-    assert set(tasks.ASSISTED) == {(d, t) for d in ("planar_grasp", "spatial_grasp") for t in names[1:]}
+    assisted = {("planar_grasp", t) for t in names[1:]} | {
+        ("spatial_grasp", t) for t in spatial if "manual" not in t
+    }
+    assert set(tasks.ASSISTED) == assisted
 
 
 def test_unknown_names_raise_listing_the_valid_ones() -> None:

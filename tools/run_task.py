@@ -72,9 +72,10 @@ def main() -> None:
         sys.exit(2)
     pg = getattr(tasks, args.domain)
     camera = args.camera if args.camera is not None else getattr(pg, "DEFAULT_CAMERA", "front")
-    policy = (
-        pg.ScriptedPolicy(env) if args.policy == "scripted" else pg.RandomPolicy(env.action_spec(), args.seed)
-    )
+    scripted = pg.ScriptedPolicy
+    if "pick_place" in args.task:  # the grasp's script, then the carry's
+        scripted = tasks.spatial_pick_place.PickPlaceScriptedPolicy
+    policy = scripted(env) if args.policy == "scripted" else pg.RandomPolicy(env.action_spec(), args.seed)
     path = args.out / f"{args.domain}_{args.task}_{args.policy}.mp4"
     fps = 1.0 / env.control_timestep()
     episodes = []

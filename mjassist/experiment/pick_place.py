@@ -85,7 +85,7 @@ def truncated(log: TrialLog, n: int) -> TrialLog:
     return dataclasses.replace(log, **fields)
 
 
-class _GlobalPhase:
+class GlobalPhase:
     """An intent estimator whose phase on each trajectory is its waypoint nearest the predicted
     position over the whole trajectory, not only near the last phase: a user carrying an object
     heads for the region by a path of their own (low and straight, where the trajectory rises to
@@ -134,7 +134,7 @@ class _PlaceStage:
         )
         self.assistant = SpatialAssistant(self.plan.bank, mode, gains=self.plan.gains, **options)
         if self.assistant.estimator is not None:
-            self.assistant.estimator = _GlobalPhase(self.assistant.estimator)  # type: ignore[assignment]
+            self.assistant.estimator = GlobalPhase(self.assistant.estimator)  # type: ignore[assignment]
         self.assistant.reset(self.tcp0, self.grip_aperture)
         self.phase = "carry"
         self.elapsed_s = 0.0
