@@ -80,7 +80,7 @@ def test_a_pick_and_place_trial_sets_the_object_down_inside_its_region(bayes, se
     m = pick_place_metrics(bayes)
     kinds = [e.kind for e in bayes.trial.events]
     assert m.grasp.grasp_success and m.released and m.place_success, bayes.trial.events
-    assert kinds.index("success") < kinds.index("carry") < kinds.index("release") < kinds.index("placed")
+    assert kinds.index("success") < kinds.index("carry") < kinds.index("set_down") < kinds.index("placed")
     region = bayes.regions[bayes.intended_region]
     final = bayes.trial.object_pose[-1, setup.target_object]
     assert region.contains(final[:2]) and m.place_region == bayes.intended_region
@@ -102,6 +102,18 @@ def test_the_grasp_stage_is_the_grasp_trial_step_for_step(bayes, setup):
     np.testing.assert_array_equal(part.qpos, grasp.qpos)
     assert [e.kind for e in part.events] == [e.kind for e in grasp.events]
     assert truncated(grasp, len(grasp)) is grasp
+
+
+def test_place_times_come_from_the_set_down_not_the_assistants_release(setup):
+    # blend's grasp-stage assistant lets go ("release" events) long before the carry
+    log = run_pick_place_trial(setup, "blend", SpatialScriptedOperator())
+    m = pick_place_metrics(log)
+    start = float(log.trial.time_s[log.place_start])
+    set_down = [e.time_s for e in log.trial.events if e.kind == "set_down"]
+    assert any(e.kind == "release" and e.time_s < start for e in log.trial.events)
+    assert m.released and len(set_down) == 1 and set_down[0] > start
+    assert m.place_time_s == pytest.approx(set_down[0] - start)
+    assert m.total_time_s > m.place_time_s > 0.0
 
 
 def test_a_failed_grasp_places_nothing(setup):

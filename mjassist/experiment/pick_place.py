@@ -179,7 +179,7 @@ class _PlaceStage:
             self.selected.append(info.selected)
             self.belief.append(np.asarray(info.belief, float).copy())
             if command.closing:
-                rec.event(t, "release", f"after {t - self.start_t:.2f} s of carry")
+                rec.event(t, "set_down", f"after {t - self.start_t:.2f} s of carry")
                 self._enter("release")
                 ctrl[:3] = 0.0
                 ctrl[7] = self.open_aperture
@@ -358,12 +358,13 @@ def pick_place_metrics(log: PickPlaceLog, place_timeout_s: float = PLACE_TIMEOUT
         raise InvalidTypeError(f"log must be a PickPlaceLog; got {type(log).__name__}")
     grasp = strict_metrics(log.grasp_log())
     trial = log.trial
-    release = trial.events_of("release")
+    start_t = float(trial.time_s[log.place_start]) if log.place_start < len(trial) else math.nan
+    # "set_down", not "release": the assistant's own "release" (its weight back to 0) is another event
+    release = [e for e in trial.events_of("set_down") if e.time_s >= start_t - 1e-9] if log.plan else []
     placed = trial.events_of("placed")
     obj = trial.target_object
     final_xy = trial.object_pose[-1, obj, :2] if len(trial) else np.zeros(2)
-    released = bool(release) and log.plan is not None
-    start_t = float(trial.time_s[log.place_start]) if log.place_start < len(trial) else math.nan
+    released = bool(release) and log.intended_region >= 0
     if log.plan is None:
         place_time = math.nan
     else:

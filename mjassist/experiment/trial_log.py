@@ -35,9 +35,11 @@ EVENT_KINDS = (
     # and again could
     "unreachable",
     "reachable",
-    # pick-and-place (``pick_place``): the carry began (detail: the intended region), and where the
-    # released object came to rest (the close key's "release" ends the carry)
+    # pick-and-place (``pick_place``): the carry began (detail: the intended region), the object was
+    # set down (the fingers opened over the place: the close key or the assistant's close), and
+    # where it came to rest
     "carry",
+    "set_down",
     "placed",
     "misplaced",
 )
