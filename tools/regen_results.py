@@ -295,7 +295,8 @@ def read_arm_runs(folder: Path) -> dict:
         workers = int(runs.get(name, {}).get("workers", 1))
         return {
             "summary": summary,
-            "wall_s": float(took[-1]) if took else float("nan"),
+            # a run resumed after an interruption says its whole wall time in runs.json
+            "wall_s": float(runs.get(name, {}).get("wall_s", took[-1] if took else "nan")),
             "scenes": summary["n_scenes"],
             "workers": workers,
             "versions": versions(),

@@ -48,7 +48,7 @@ from mjassist.hands.spatial import (
 # The hand turns at 1 rad/s on the arm (the floating gripper's law allows 2): the wrist's speed
 # limit (arm_ik.MAX_JOINT_SPEED_RAD_S) with room for the other joints' share.
 ARM_MAX_ANGULAR_SPEED_RAD_S = 1.0
-# The servos track the IK within 3.2 mm at 0.1 m/s (tools/bench_arm.py): the TCP target may lead
+# The servos track the IK within 2.4 mm at 0.1 m/s (tools/bench_arm.py): the TCP target may lead
 # the measured TCP by that plus a 2 mm margin, so a blocked hand presses with the arm's stiffness
 # (about 8 kN/m at the TCP) times 5 mm at most.
 ARM_LEAD_M = 0.005

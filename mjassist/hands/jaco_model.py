@@ -38,7 +38,8 @@ FLANGE_TO_TCP_M = 0.105
 HAND_QUAT_IN_SITE = (0.0, 1.0, 0.0, 0.0)
 # Joint servos (N m / rad). The shipped joints carry 4 (large) and 2 (small) kg m^2 of armature
 # and 2 / 1 N m of friction loss; kp 2000 / 500 hold the TCP within 1 mm of rest against the
-# friction (2 N m / 2000 = 1 mrad at 0.6 m) and track 0.1 m/s within 3.2 mm (tools/bench_arm.py).
+# friction (2 N m / 2000 = 1 mrad at 0.6 m) and track 0.1 m/s within 2.4 mm (tools/bench_arm.py,
+# the worst of six directions).
 # Critical damping (dampratio 1) on the joints' own inertia plus armature.
 SERVO_KP = (2000.0, 2000.0, 2000.0, 500.0, 500.0, 500.0)
 # Solved with mink (tools/bench_arm.py --solve-home): TCP at (0, 0, 0.3) m, identity rotation,
