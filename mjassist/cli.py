@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import logging
-import math
 import os
 import sys
 from collections.abc import Callable, Sequence
@@ -18,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from mjassist._version import __version__
+from mjassist.argtypes import float_in, int_in
 from mjassist.errors import InvalidArgumentError, MjassistError
 from mjassist.experiment.executors import max_workers
 from mjassist.names import (
@@ -76,38 +76,6 @@ class Outputs:
 
 
 # -- argument types: each raises argparse.ArgumentTypeError naming the value and the range ----
-
-
-def int_in(lo: int, hi: int) -> Callable[[str], int]:
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-        if not lo <= value <= hi:
-            raise argparse.ArgumentTypeError(f"{value} is out of range; give {lo}..{hi}")
-        return value
-
-    parse.__name__ = "integer"
-    return parse
-
-
-def float_in(lo: float, hi: float, *, unit: str = "") -> Callable[[str], float]:
-    """A finite float in (lo, hi]."""
-
-    def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-        if not (math.isfinite(value) and lo < value <= hi):
-            raise argparse.ArgumentTypeError(
-                f"{text} is out of range; give a number in ({lo:g}, {hi:g}]{unit}"
-            )
-        return value
-
-    parse.__name__ = "number"
-    return parse
 
 
 def workers(text: str) -> int:

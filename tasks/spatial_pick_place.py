@@ -46,9 +46,8 @@ from numpy.typing import NDArray
 
 from mjassist.arrays import FloatArray
 from mjassist.assistance.command import StepInfo
-from mjassist.assistance.spatial_assist import SpatialAssistant
-from mjassist.experiment.phases import LIFT_SPEED_M_S, TASK_PHASES, Phase
-from mjassist.experiment.pick_place import RELEASE_S, REST_SPEED_M_S, RETREAT_M, GlobalPhase
+from mjassist.experiment.phases import TASK_PHASES, Phase
+from mjassist.experiment.pick_place import REST_SPEED_M_S, SetDown, place_assistant
 from mjassist.experiment.place import (
     N_REGIONS,
     PLACE_CLEARANCE_M,
@@ -57,7 +56,6 @@ from mjassist.experiment.place import (
     place_regions,
     plan_place,
 )
-from mjassist.experiment.trial import OBSERVE_S
 from mjassist.grasping.spatial_generate import DEFAULT_SAMPLES
 from mjassist.names import Robot
 
@@ -127,8 +125,7 @@ class PickPlace(Assisted):
         self.place_info: StepInfo | None = None
         self._place_belief = np.zeros(N_REGIONS)
         self._grip_m = 0.0
-        self._elapsed_s = 0.0
-        self._release_z = 0.0
+        self._set_down: SetDown | None = None
 
     # -- control --------------------------------------------------------------------------------
 
@@ -153,23 +150,17 @@ class PickPlace(Assisted):
             for k, b in enumerate(self.place_info.belief):
                 self._place_belief[plan.region_of(k)] = b
             if command.closing:
-                self._enter(Stage.RELEASE)
+                self._set_down = SetDown()
+                self.stage = Stage.RELEASE
                 targets[:3], targets[7] = 0.0, self._open_m
                 xy = self._object_xy(physics)
                 if not self.regions[self.intended_region].contains(xy):
                     self.failure = f"released at ({xy[0]:.3f}, {xy[1]:.3f}) m, outside the intended region"
-        else:  # as _PlaceStage.tick: the hand still, the fingers open, then up
-            targets[:3], targets[7] = 0.0, self._open_m
-            self._elapsed_s += self.control_timestep
-            if self.stage is Stage.RELEASE and self._elapsed_s >= RELEASE_S:
-                self._release_z = float(tcp[2])
-                self._enter(Stage.RETREAT)
-            if self.stage is Stage.RETREAT:
-                if tcp[2] < self._release_z + RETREAT_M:
-                    targets[2] = LIFT_SPEED_M_S
-                else:
-                    self._enter(Stage.SETTLE)
-            if self.stage is Stage.SETTLE and self._elapsed_s >= OBSERVE_S and not self._succeeded:
+        else:  # the trials' sequence after the release (SetDown)
+            assert self._set_down is not None
+            going = self._set_down.step(targets, float(tcp[2]), self.control_timestep, self._open_m)
+            self.stage = Stage(self._set_down.phase)
+            if not going and not self._succeeded:
                 self.failure = "the object did not come to rest inside the intended region"
         self._targets = targets
         self.apply_targets(physics, targets)
@@ -196,15 +187,10 @@ class PickPlace(Assisted):
             log.info("scene seed %d: %s", ep.seed, self.failure)
             return
         self.intended_region = planned[int(self.random.randint(len(planned)))]
-        assistant = SpatialAssistant(plan.bank, self.mode, gains=plan.gains)
-        if assistant.estimator is not None:  # the phase searched over the whole trajectory
-            assistant.estimator = GlobalPhase(assistant.estimator)  # type: ignore[assignment]
+        assistant = place_assistant(plan, self.mode)
         assistant.reset(tcp, self._grip_m)
         self._place_assistant = assistant
-        self._enter(Stage.CARRY)
-
-    def _enter(self, stage: Stage) -> None:
-        self.stage, self._elapsed_s = stage, 0.0
+        self.stage = Stage.CARRY
 
     # -- state, termination and reward ----------------------------------------------------------
 

@@ -110,6 +110,45 @@ class GlobalPhase:
         return self._inner.update_checked(pose, user_velocity)
 
 
+def place_assistant(plan: PlacePlan, mode: Mode, **options: Any) -> SpatialAssistant:
+    """The carry's ``SpatialAssistant`` in ``mode`` on ``plan``'s bank, its intent estimator's
+    phase searched over the whole trajectory (``GlobalPhase``)."""
+    assistant = SpatialAssistant(plan.bank, mode, gains=plan.gains, **options)
+    if assistant.estimator is not None:
+        assistant.estimator = GlobalPhase(assistant.estimator)  # type: ignore[assignment]
+    return assistant
+
+
+class SetDown:
+    """What follows the release, written once for the trials and the tasks: the hand still and the
+    fingers open for ``RELEASE_S``, up ``RETREAT_M`` at the lift speed, then still for ``OBSERVE_S``
+    (``phase``: release, retreat, settle)."""
+
+    def __init__(self) -> None:
+        self.phase = "release"
+        self.elapsed_s = 0.0
+        self.release_z = math.nan
+
+    def step(self, targets: FloatArray, tcp_z: float, dt_s: float, open_aperture_m: float) -> bool:
+        """Set the (8,) ``targets`` in place for one control step with the TCP at height ``tcp_z``
+        (m); False once the settle is over."""
+        targets[:3] = 0.0
+        targets[7] = open_aperture_m
+        self.elapsed_s += dt_s
+        if self.phase == "release" and self.elapsed_s >= RELEASE_S:
+            self.release_z = tcp_z
+            self._enter("retreat")
+        if self.phase == "retreat":
+            if tcp_z < self.release_z + RETREAT_M:
+                targets[2] = LIFT_SPEED_M_S
+            else:
+                self._enter("settle")
+        return not (self.phase == "settle" and self.elapsed_s >= OBSERVE_S)
+
+    def _enter(self, phase: str) -> None:
+        self.phase, self.elapsed_s = phase, 0.0
+
+
 class _PlaceStage:
     """The place stage on the grasp stepper's data and recorder."""
 
@@ -132,13 +171,9 @@ class _PlaceStage:
             grip_aperture_m=scene.hand.clip_aperture(self.grip_aperture),
             dt_s=trial.dt,
         )
-        self.assistant = SpatialAssistant(self.plan.bank, mode, gains=self.plan.gains, **options)
-        if self.assistant.estimator is not None:
-            self.assistant.estimator = GlobalPhase(self.assistant.estimator)  # type: ignore[assignment]
+        self.assistant = place_assistant(self.plan, mode, **options)
         self.assistant.reset(self.tcp0, self.grip_aperture)
-        self.phase = "carry"
-        self.elapsed_s = 0.0
-        self.release_z = math.nan
+        self.set_down: SetDown | None = None  # from the release on
         self.selected: list[int] = []
         self.belief: list[FloatArray] = []
         self.start_t = trial.ticks * trial.dt
@@ -180,24 +215,14 @@ class _PlaceStage:
             self.belief.append(np.asarray(info.belief, float).copy())
             if command.closing:
                 rec.event(t, "set_down", f"after {t - self.start_t:.2f} s of carry")
-                self._enter("release")
+                self.set_down = SetDown()
                 ctrl[:3] = 0.0
                 ctrl[7] = self.open_aperture
         else:
+            assert self.set_down is not None
             self.selected.append(self._sel())
             self.belief.append(self.belief[-1] if self.belief else np.zeros(len(self.plan.bank)))
-            ctrl[:3] = 0.0
-            ctrl[7] = self.open_aperture
-            self.elapsed_s += trial.dt
-            if self.phase == "release" and self.elapsed_s >= RELEASE_S:
-                self.release_z = float(tcp[2])
-                self._enter("retreat")
-            if self.phase == "retreat":
-                if tcp[2] < self.release_z + RETREAT_M:
-                    ctrl[2] = LIFT_SPEED_M_S
-                else:
-                    self._enter("settle")
-            if self.phase == "settle" and self.elapsed_s >= OBSERVE_S:
+            if not self.set_down.step(ctrl, float(tcp[2]), trial.dt, self.open_aperture):
                 return False
         rec.step_info(rec.selected[-1], 0.0, rec.costs[-1], rec.belief[-1])
         rec.step(t, data.qpos, tcp, aperture, key, user, ctrl, self.scene.object_poses(data))
@@ -207,11 +232,13 @@ class _PlaceStage:
         trial.ticks += 1
         return True
 
+    @property
+    def phase(self) -> str:
+        """carry, or the set-down's phase (release, retreat, settle)."""
+        return "carry" if self.set_down is None else self.set_down.phase
+
     def _sel(self) -> int:
         return self.selected[-1] if self.selected else -1
-
-    def _enter(self, phase: str) -> None:
-        self.phase, self.elapsed_s = phase, 0.0
 
 
 def run_pick_place_trial(

@@ -11,13 +11,13 @@ SessionResult``, by default ``mjassist.teleop.study_session.run_participant_in_v
 from __future__ import annotations
 
 import argparse
-import math
 import re
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, Protocol
 
+from mjassist.argtypes import float_in, int_in
 from mjassist.errors import MjassistError
 from mjassist.names import MAX_OBJECTS, MODES, WORLDS
 
@@ -44,28 +44,7 @@ class _Written:
         return "wrote " + ", ".join(map(str, self.files)) if self.files else "nothing was written"
 
 
-def _int_in(lo: int, hi: int) -> Callable[[str], int]:
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-        if not lo <= value <= hi:
-            raise argparse.ArgumentTypeError(f"{value} is out of range; give {lo}..{hi}")
-        return value
-
-    parse.__name__ = "integer"
-    return parse
-
-
-def _seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (math.isfinite(value) and 0 < value <= 600):
-        raise argparse.ArgumentTypeError(f"{text} is out of range; give a number in (0, 600] s")
-    return value
+_seconds = float_in(0.0, 600.0, unit=" s")  # a trial's time limit
 
 
 def _participant_id(text: str) -> str:
@@ -165,12 +144,12 @@ def add_session_parser(
     sub = session.add_subparsers(dest="session_command", required=True, metavar="STEP")
 
     p = sub.add_parser("plan", help="write a study's schedule: Latin-square mode orders, held-out scenes")
-    p.add_argument("--participants", type=_int_in(1, 999), required=True, help="number of participants")
+    p.add_argument("--participants", type=int_in(1, 999), required=True, help="number of participants")
     p.add_argument("--modes", nargs="+", choices=MODES, required=True, help="the modes, one block each")
-    p.add_argument("--trials-per-block", type=_int_in(1, 200), required=True, help="measured trials a block")
-    p.add_argument("--seed", type=_int_in(0, 2**31 - 1), required=True, help="seeds the scene orders")
-    p.add_argument("--practice-trials", type=_int_in(0, 20), default=2, help="before each block (default 2)")
-    p.add_argument("--objects", type=_int_in(1, MAX_OBJECTS), default=8, help="objects a scene (default 8)")
+    p.add_argument("--trials-per-block", type=int_in(1, 200), required=True, help="measured trials a block")
+    p.add_argument("--seed", type=int_in(0, 2**31 - 1), required=True, help="seeds the scene orders")
+    p.add_argument("--practice-trials", type=int_in(0, 20), default=2, help="before each block (default 2)")
+    p.add_argument("--objects", type=int_in(1, MAX_OBJECTS), default=8, help="objects a scene (default 8)")
     p.add_argument(
         "--timeout", type=_seconds, default=20.0, metavar="S", help="a trial's limit (default 20 s)"
     )
@@ -207,7 +186,7 @@ def add_session_parser(
     )
     p.add_argument("study", metavar="DIR", help="the study's folder")
     p.add_argument("--out", default=None, metavar="DIR", help="default DIR/report")
-    p.add_argument("--seed", type=_int_in(0, 2**31 - 1), default=0, help="seeds the bootstrap (default 0)")
+    p.add_argument("--seed", type=int_in(0, 2**31 - 1), default=0, help="seeds the bootstrap (default 0)")
     p.set_defaults(func=cmd_report)
     return session  # type: ignore[no-any-return]
 
