@@ -26,6 +26,7 @@ from mjassist.assistance.assist import Assistant, Mode  # noqa: E402
 from mjassist.assistance.lqr import PAPER_SCHEDULE, solve_gains  # noqa: E402
 from mjassist.assistance.trajectory import CONTROL_DT_S, TrajectoryBank  # noqa: E402
 from mjassist.grasping.grasps import GraspCandidate, Method  # noqa: E402
+from mjassist.scene.physics import full_dynamics  # noqa: E402
 
 
 def synthetic_bank(m: int, t: int, rng: np.random.Generator) -> TrajectoryBank:
@@ -67,12 +68,16 @@ def main() -> None:
     bank = synthetic_bank(args.candidates, args.waypoints, rng)
     scene = mja.Scene.generate(0, 10)
     data = scene.new_data()
-    step_us = median_us(lambda: mujoco.mj_step(scene.model, data), 2000)
+    with full_dynamics(scene.model):  # the reference: every body awake
+        step_us = median_us(lambda: mujoco.mj_step(scene.model, data), 2000)
+    asleep = scene.new_data()
+    asleep_us = median_us(lambda: mujoco.mj_step(scene.model, asleep), 2000)
     gains_us = median_us(lambda: solve_gains(PAPER_SCHEDULE, CONTROL_DT_S, args.waypoints), 50)
     result: dict[str, object] = {
         "candidates": args.candidates,
         "waypoints": args.waypoints,
         "mj_step_us": step_us,
+        "mj_step_asleep_us": asleep_us,
         "gains_us": gains_us,
         "gains_in_mj_steps": gains_us / step_us,
     }

@@ -28,14 +28,16 @@ from mjassist.grasping.antipodal import antipodal_grasps  # noqa: E402
 from mjassist.grasping.contact_model import ContactModel  # noqa: E402
 from mjassist.grasping.generate import generate_grasps  # noqa: E402
 from mjassist.grasping.verify import verify_grasps  # noqa: E402
+from mjassist.scene.physics import full_dynamics  # noqa: E402
 from mjassist.scene.truth import graspable_objects  # noqa: E402
 
 
 def step_ms(scene: mja.Scene) -> float:
     data = scene.new_data()
-    t0 = time.perf_counter()
-    mujoco.mj_step(scene.model, data, nstep=500)
-    return 1e3 * (time.perf_counter() - t0) / 500
+    with full_dynamics(scene.model):  # the reference: every body awake
+        t0 = time.perf_counter()
+        mujoco.mj_step(scene.model, data, nstep=500)
+        return 1e3 * (time.perf_counter() - t0) / 500
 
 
 def measure(scene: mja.Scene, grasps, graspable: frozenset[int]) -> dict[str, float]:

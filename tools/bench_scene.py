@@ -16,6 +16,7 @@ import mujoco
 import numpy as np
 
 import mjassist as mja
+from mjassist.scene.physics import full_dynamics
 
 
 def median_ms(repeats: int, fn, *args, **kwargs) -> float:
@@ -34,13 +35,15 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=20)
     args = parser.parse_args()
 
-    generate, step, ray, features, n_feat = [], [], [], [], []
+    generate, step, asleep, ray, features, n_feat = [], [], [], [], [], []
     for seed in range(args.seeds):
         t0 = time.perf_counter()
         scene = mja.Scene.generate(seed, args.objects)
         generate.append(1e3 * (time.perf_counter() - t0))
         data = scene.new_data()
-        step.append(median_ms(args.repeats, mujoco.mj_step, scene.model, data, nstep=100) / 100)
+        with full_dynamics(scene.model):  # the reference: every body awake
+            step.append(median_ms(args.repeats, mujoco.mj_step, scene.model, data, nstep=100) / 100)
+        asleep.append(median_ms(args.repeats, mujoco.mj_step, scene.model, scene.new_data(), nstep=100) / 100)
         ray.append(median_ms(args.repeats, mja.range_scan, scene, data))
         points = mja.range_scan(scene, data)
         features.append(median_ms(args.repeats, mja.estimate_features, points))
@@ -49,6 +52,7 @@ def main() -> None:
         "seeds": args.seeds,
         "objects": args.objects,
         "mj_step_ms": float(np.median(step)),
+        "mj_step_asleep_ms": float(np.median(asleep)),
         "generate_ms": float(np.median(generate)),
         "generate_ms_max": float(np.max(generate)),
         "range_scan_ms": float(np.median(ray)),

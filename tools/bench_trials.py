@@ -25,6 +25,7 @@ from mjassist.experiment.operators import KeyInput, ScriptedOperator
 from mjassist.experiment.setup import TrialSetup
 from mjassist.experiment.study import StudyConfig, run_study
 from mjassist.experiment.trial import run_trial
+from mjassist.scene.physics import full_dynamics
 from mjassist.viz.video import trial_frames
 
 
@@ -44,9 +45,10 @@ def main() -> None:
     args = parser.parse_args()
     setup = TrialSetup.prepare(2, 8)
     data = setup.scene.new_data()
-    t0 = time.perf_counter()
-    mujoco.mj_step(setup.scene.model, data, nstep=2000)
-    step_ms = 1e3 * (time.perf_counter() - t0) / 2000
+    with full_dynamics(setup.scene.model):  # the reference: every body awake
+        t0 = time.perf_counter()
+        mujoco.mj_step(setup.scene.model, data, nstep=2000)
+        step_ms = 1e3 * (time.perf_counter() - t0) / 2000
     times, sims = [], []
     for _ in range(5):
         op = Dawdler(continuous=True)

@@ -195,7 +195,8 @@ def blocks(results: dict) -> dict[str, str]:
     if "evaluation" in results:
         out["evaluation"] = evaluation_table(results["evaluation"])
     if "executors" in results:
-        out["executors"] = executors_text(results["executors"], results["machine"])
+        ex = results["executors"]
+        out["executors"] = executors_text(ex, ex.get("where", results["machine"]))
     if "spatial_evaluation" in results:
         se = results["spatial_evaluation"]
         command = f"python tools/regen_results.py --spatial-only --spatial-evaluation {se['scenes']}"
@@ -431,7 +432,9 @@ def bench_text(b: dict, v: dict, where: str) -> str:
         f"Scenes (`tools/bench_scene.py --seeds 20`, {s['objects']} objects): generation "
         f"{s['generate_ms']:.0f} ms median ({s['generate_in_steps']:.0f} mj_steps of the same scene), "
         f"range scan {s['range_scan_ms']:.1f} ms and features {s['estimate_features_ms']:.1f} ms "
-        f"({s['features']} features; mj_step {1e3 * s['mj_step_ms']:.0f} µs).",
+        f"({s['features']} features; mj_step with every body awake {1e3 * s['mj_step_ms']:.0f} µs"
+        + (f", props asleep {1e3 * s['mj_step_asleep_ms']:.0f} µs" if "mj_step_asleep_ms" in s else "")
+        + ").",
         "",
         f"Grasps (`tools/bench_grasps.py --seeds 20`, {g['objects']}-object clutter; "
         f"{g['graspable_objects_per_scene']:.2f} graspable objects per scene by the oracle):",
@@ -454,7 +457,9 @@ def bench_text(b: dict, v: dict, where: str) -> str:
         "median over 5000 steps): one step "
         + ", ".join(f"{k} {us:.0f} µs ({a['step_in_mj_steps'][k]:.2f} mj_steps)" for k, us in steps.items())
         + f"; the bank's gains {a['gains_us']:.0f} µs; "
-        f"mj_step of a 10-object scene {a['mj_step_us']:.0f} µs.",
+        f"mj_step of a 10-object scene with every body awake {a['mj_step_us']:.0f} µs"
+        + (f" (with its props asleep {a['mj_step_asleep_us']:.0f} µs)" if "mj_step_asleep_us" in a else "")
+        + ".",
         "",
         f"Trials (`tools/bench_trials.py`): a {t['trial_sim_s']:.1f} s assisted trial without video "
         f"simulates in {t['trial_wall_s']:.2f} s ({t['trial_real_time_factor']:.0f}× real time); "
@@ -564,6 +569,7 @@ def main() -> int:
             }
         if args.executors:
             results["executors"] = bench("bench_executors.py", "--split", "test", "--scenes", "30", cwd=cwd)
+            results["executors"]["where"] = results["machine"]  # kept with it when not re-run
         if args.arm_from is not None:
             results["arm"] = read_arm_runs(args.arm_from)
         if args.spatial:

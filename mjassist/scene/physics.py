@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import logging
+from collections.abc import Iterator
 
 import mujoco
 import numpy as np
@@ -17,6 +19,22 @@ SETTLE_MIN_TIME_S = 0.5
 SETTLE_CHECK_EVERY_S = 0.05
 SETTLE_QUIET_CHECKS = 4  # consecutive quiet checks (0.2 s) before calling it settled
 SETTLE_ADVICE = "raise max_settle_time_s or use fewer objects"
+
+
+@contextlib.contextmanager
+def full_dynamics(model: mujoco.MjModel) -> Iterator[None]:
+    """Within the block, step ``model`` with MuJoCo's sleeping off, and restore its flags after.
+
+    Sleeping freezes a tree slower than ``opt.sleep_tolerance`` for a few steps. That is right
+    for a scene known to be at rest, but it would let settling and the restart check below pass a
+    prop that is still creeping or just starting to topple, so those run every body awake.
+    """
+    flags = model.opt.enableflags
+    model.opt.enableflags = flags & ~int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+    try:
+        yield
+    finally:
+        model.opt.enableflags = flags
 
 
 class NotSettledError(SceneError):
@@ -104,15 +122,16 @@ def settle(
     steps = max(1, round(SETTLE_CHECK_EVERY_S / model.opt.timestep))
     quiet = 0
     t0 = data.time
-    while data.time - t0 < max_time_s:
-        mujoco.mj_step(model, data, nstep=steps)
-        check_health(model, data)
-        moving = dofs.size and np.max(np.abs(data.qvel[dofs])) >= SETTLE_VEL_TOL
-        quiet = 0 if moving else quiet + 1
-        if quiet >= SETTLE_QUIET_CHECKS and data.time - t0 >= SETTLE_MIN_TIME_S:
-            data.qvel[:] = 0.0
-            mujoco.mj_forward(model, data)
-            return float(data.time - t0)
+    with full_dynamics(model):
+        while data.time - t0 < max_time_s:
+            mujoco.mj_step(model, data, nstep=steps)
+            check_health(model, data)
+            moving = dofs.size and np.max(np.abs(data.qvel[dofs])) >= SETTLE_VEL_TOL
+            quiet = 0 if moving else quiet + 1
+            if quiet >= SETTLE_QUIET_CHECKS and data.time - t0 >= SETTLE_MIN_TIME_S:
+                data.qvel[:] = 0.0
+                mujoco.mj_forward(model, data)
+                return float(data.time - t0)
     raise _not_settled(
         model,
         data,
@@ -135,18 +154,19 @@ def check_rest_from_restart(
     probe.qpos[:], probe.ctrl[:] = data.qpos, data.ctrl
     dofs = body_dofs(model, body_ids)
     steps = max(1, round(SETTLE_CHECK_EVERY_S / model.opt.timestep))
-    for _ in range(max(1, round(seconds / SETTLE_CHECK_EVERY_S))):
-        mujoco.mj_step(model, probe, nstep=steps)
-        check_health(model, probe)
-        if fastest_body(model, probe, dofs)[1] >= 2 * SETTLE_VEL_TOL:
-            raise _not_settled(
-                model,
-                probe,
-                dofs,
-                "objects start moving again when restarted from rest",
-                float(probe.time),
-                restarted=True,
-            )
+    with full_dynamics(model):
+        for _ in range(max(1, round(seconds / SETTLE_CHECK_EVERY_S))):
+            mujoco.mj_step(model, probe, nstep=steps)
+            check_health(model, probe)
+            if fastest_body(model, probe, dofs)[1] >= 2 * SETTLE_VEL_TOL:
+                raise _not_settled(
+                    model,
+                    probe,
+                    dofs,
+                    "objects start moving again when restarted from rest",
+                    float(probe.time),
+                    restarted=True,
+                )
 
 
 def settle_into_home_key(

@@ -12,7 +12,17 @@
     leaning in clutter creep at 0.1-2 mm/s and never come to rest (measured over 20 seeds); it
     costs about twice the step time. It leaves condim 4 and 6 contacts soft, so props use condim 3.
   -->
-  <option noslip_iterations="4"/>
+  <option noslip_iterations="4" sleep_tolerance="5e-4">
+    <!--
+      Sleeping (MuJoCo's island sleep): a prop slower than sleep_tolerance (the scene's own "at
+      rest", physics.SETTLE_VEL_TOL) for a few steps is frozen until an awake body - the gripper,
+      or a prop it pushed - touches it. Clutter at rest then costs almost nothing per step: trials
+      run about twice as fast. The gripper's tree is actuated, so it never sleeps. Settling and
+      the restart check run with sleep off (physics.full_dynamics), so a scene is proven at rest
+      under full dynamics before anything may sleep in it.
+    -->
+    <flag sleep="enable"/>
+  </option>
 
   <statistic center="0 0 0.2" extent="0.6"/>
 
