@@ -490,7 +490,7 @@ def main() -> int:
     parser.add_argument(
         "--evaluation",
         action="store_true",
-        help="also run the default evaluation (held-out scenes; about 20 min on 2 cores)",
+        help="also run the default evaluation (held-out scenes; about 7 min on 2 cores)",
     )
     parser.add_argument(
         "--spatial",
