@@ -724,7 +724,7 @@ def _add_ablation_options(p: argparse.ArgumentParser) -> None:
         choices=ABLATION_NAMES,
         default=[],
         help="also run the ablation mode with: pull0 (no LQR pull), nohome (no homing), noguide (no "
-        "approach guide), verified (an oracle bank of verified candidates)",
+        "approach guide), noclear (no clearance guard), verified (an oracle bank of verified candidates)",
     )
     p.add_argument(
         "--ablation-mode",

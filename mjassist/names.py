@@ -105,7 +105,7 @@ SPLITS = ("test", "dev")  # experiment.seeds: held-out test scenes, development 
 EVAL_OPERATORS = ("participant", "planner", "emg", "noisy", "laggy")
 DEFAULT_EVAL_OPERATORS = ("participant", "planner", "emg")  # the structurally different models
 DEFAULT_EVAL_MODES = ("manual", "paper", "greedy", "bayes", "blend", "hindsight")
-ABLATION_NAMES = ("pull0", "nohome", "noguide", "verified")
+ABLATION_NAMES = ("pull0", "nohome", "noguide", "noclear", "verified")
 MAX_OBJECTS = 12  # a 0.6 m wide floor takes about 12 props of up to 7 cm, counting stacks
 
 # What ``mjassist sweep`` varies: name -> (default, low, high, unit, meaning). The defaults are

@@ -30,6 +30,7 @@ from mjassist.assistance.arbitration import (
     Mode,
     checked_arbitration,
 )
+from mjassist.assistance.clearance import ClearanceGuard
 from mjassist.assistance.command import Command, StepInfo, UserInput
 from mjassist.assistance.guide import GUIDE_RADIUS_M, ApproachGuide
 from mjassist.assistance.intent import (
@@ -105,9 +106,15 @@ class Assistant:
         guide: bool = True,
         guide_radius_m: float = GUIDE_RADIUS_M,
         arbitration: type[Arbitration] | None = None,
+        clearance: ClearanceGuard | None = None,
         **intent_options: Any,
     ) -> None:
         self.mode = Mode.parse(mode)
+        if clearance is not None and not isinstance(clearance, ClearanceGuard):
+            raise InvalidTypeError(
+                f"clearance must be a ClearanceGuard or None; got {type(clearance).__name__}"
+            )
+        self.clearance = clearance
         if not isinstance(bank, TrajectoryBank):
             raise InvalidTypeError(f"bank must be a TrajectoryBank; got {type(bank).__name__}")
         check_assistant_inputs("Assistant", bank.dt_s, schedule, gains, intent_options)
@@ -192,6 +199,10 @@ class Assistant:
                 self._closing = False
         if self._closing:
             velocity = user_velocity  # closed: the hand is the user's again (to lift)
+        elif self.clearance is not None and not (sel >= 0 and self.approach.in_corridor(pose, sel)):
+            # In the selected grasp's corridor the fingers are meant to go in among the target's
+            # sensed points: the approach guide and the grasp's own collision check rule there.
+            velocity = self.clearance.filter(pose, velocity, self._theta, self._aperture, self.dt_s)
         info = StepInfo._of(self.mode, sel, est.costs, est.belief, est.phase, weight, tuple(events))
         return self._command(velocity), info
 

@@ -79,6 +79,13 @@ class ApproachGuide:
             arr.flags.writeable = False
         return cls(grasp_xz, theta, axis, across, depth, radius_m, gain_per_s)
 
+    def in_corridor(self, pose: FloatArray, k: int) -> bool:
+        """Whether the hand at ``pose`` (3,) is inside candidate ``k``'s approach corridor."""
+        dx, dz = float(pose[0]) - float(self.grasp_xz[k, 0]), float(pose[1]) - float(self.grasp_xz[k, 1])
+        s = dx * float(self.axis[k, 0]) + dz * float(self.axis[k, 1])
+        e = dx * float(self.across[k, 0]) + dz * float(self.across[k, 1])
+        return -float(self.depth_m[k]) - self.radius_m <= s and abs(e) <= self.radius_m
+
     def apply(self, pose: FloatArray, velocity: FloatArray, k: int, strength: float) -> FloatArray:
         """The (2,) velocity (m/s) guided on candidate ``k``'s approach from the hand's ``pose``
         (3,) (x, z m, theta rad) and the (2,) ``velocity`` the arbitration chose; ``velocity``

@@ -11,6 +11,7 @@ import numpy as np
 
 from mjassist.arrays import FloatArray
 from mjassist.assistance.assist import Assistant, Mode
+from mjassist.assistance.clearance import ClearanceGuard
 from mjassist.assistance.lqr import PAPER_SCHEDULE, CostSchedule, GainTable, solve_gains
 from mjassist.assistance.trajectory import (
     CONTROL_DT_S,
@@ -19,6 +20,7 @@ from mjassist.assistance.trajectory import (
     TrajectoryBank,
     plan_trajectories,
 )
+from mjassist.checks import flag as _flag
 from mjassist.geometry.space import SE2
 from mjassist.grasping.contact_model import ContactModel
 from mjassist.grasping.generate import DEFAULT_SAMPLES, generate_grasps
@@ -30,19 +32,25 @@ from mjassist.scene.scene import Scene
 
 @dataclass(frozen=True)
 class AssistancePlan:
-    """``bank`` of reach trajectories, their shared ``gains``, and the candidates left out
-    (``rejections``: no collision-free trajectory)."""
+    """``bank`` of reach trajectories, their shared ``gains``, the candidates left out
+    (``rejections``: no collision-free trajectory) and the ``clearance`` guard over the sensed
+    points (None if the plan was made without them)."""
 
     bank: TrajectoryBank
     gains: GainTable
     rejections: tuple[Rejection, ...]
+    clearance: ClearanceGuard | None = None
 
-    def assistant(self, mode: Mode | str = Mode.GREEDY, **options: Any) -> Assistant:
-        """An ``Assistant`` on this plan (options as ``Assistant``); with a ``schedule`` other
-        than the plan's, its gains are solved for that schedule instead of shared."""
+    def assistant(
+        self, mode: Mode | str = Mode.GREEDY, *, clearance: bool = True, **options: Any
+    ) -> Assistant:
+        """An ``Assistant`` on this plan (options as ``Assistant``), with the plan's clearance
+        guard unless ``clearance`` is False; with a ``schedule`` other than the plan's, its gains
+        are solved for that schedule instead of shared."""
         schedule = options.get("schedule")
         gains = self.gains if schedule is None or schedule == self.gains.schedule else None
-        return Assistant(self.bank, mode, gains=gains, **options)
+        guard = self.clearance if _flag("clearance", clearance) else None
+        return Assistant(self.bank, mode, gains=gains, clearance=guard, **options)
 
     @property
     def objects(self) -> list[int]:
@@ -109,10 +117,12 @@ def plan_assistance(
     start_aperture_m: float | None = None,
     speed_m_s: float = REACH_SPEED_M_S,
     dt_s: float = CONTROL_DT_S,
+    obstacles_xz: FloatArray | None = None,
 ) -> AssistancePlan:
     """Trajectories from the gripper's pose (default: the scene's settled state) to every grasp
     (near-duplicates merged into the best-ranked, ``merge_near_duplicates``, unless ``merge`` is
-    False) and the gains for ``schedule`` (the paper's by default), for the longest of them."""
+    False) and the gains for ``schedule`` (the paper's by default), for the longest of them; with
+    ``obstacles_xz`` (n, 2), the sensed surface points, the clearance guard over them."""
     bank, rejections = plan_trajectories(
         scene,
         merge_near_duplicates(grasps) if merge else grasps,
@@ -122,7 +132,8 @@ def plan_assistance(
         dt_s=dt_s,
     )
     gains = solve_gains(schedule, dt_s, bank.states.shape[1])
-    return AssistancePlan(bank, gains, rejections)
+    guard = None if obstacles_xz is None else ClearanceGuard(obstacles_xz, bank.hand)
+    return AssistancePlan(bank, gains, rejections, guard)
 
 
 def sense_and_plan(
@@ -142,4 +153,4 @@ def sense_and_plan(
         scene, features, contact, seed=seed, n_samples=n_samples, max_candidates=max_candidates, verify=verify
     )
     usable = [g for g in grasps if not verify or (g.verification is not None and g.verification.ok)]
-    return features, plan_assistance(scene, usable, dt_s=dt_s)
+    return features, plan_assistance(scene, usable, dt_s=dt_s, obstacles_xz=features.points)

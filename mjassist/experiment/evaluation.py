@@ -5,6 +5,7 @@ by default). It is set up once (``TrialSetup.prepare``: a generated, not verifie
 operator's intended grasp one that holds) and every operator model runs it in every condition:
 the modes, then the ablations (``bayes+pull0``: the LQR pull off, only theta and the fingers
 automated; ``bayes+nohome``: no homing before the close; ``bayes+noguide``: no approach guide;
+``bayes+noclear``: no clearance guard;
 ``bayes+verified``: a bank of verified candidates only, an oracle). An operator's parameters and
 random stream are seeded by (seed, scene, operator), the same in every condition. Rows (``strict``
 metrics) are appended to ``trials.csv`` as each scene ends and fsynced; ``resume`` skips the trials
@@ -52,6 +53,7 @@ ABLATIONS: dict[str, tuple[dict[str, Any], Bank]] = {  # name -> (Assistant opti
     "pull0": ({"pull": 0.0}, Bank.GENERATED),
     "nohome": ({"home": False}, Bank.GENERATED),
     "noguide": ({"guide": False}, Bank.GENERATED),
+    "noclear": ({"clearance": False}, Bank.GENERATED),
     "verified": ({}, Bank.VERIFIED),
 }
 assert tuple(ABLATIONS) == ABLATION_NAMES
