@@ -24,6 +24,7 @@ from scipy.spatial import cKDTree
 from mjassist.arrays import FloatArray
 from mjassist.checks import finite_array
 from mjassist.checks import real as _real
+from mjassist.errors import InvalidTypeError
 from mjassist.geometry import se2
 from mjassist.hands.hand import Hand
 
@@ -36,8 +37,6 @@ class ClearanceGuard:
     def __init__(self, points_xz: FloatArray, hand: Hand, *, margin_m: float = DEFAULT_MARGIN_M) -> None:
         pts = finite_array("points_xz", points_xz, (None, 2), copy=True)
         if not isinstance(hand, Hand):
-            from mjassist.errors import InvalidTypeError
-
             raise InvalidTypeError(f"hand must be a Hand; got {type(hand).__name__}")
         self.margin_m = _real("margin_m", margin_m, 0.0, 0.05)
         self.hand = hand

@@ -79,12 +79,20 @@ class ApproachGuide:
             arr.flags.writeable = False
         return cls(grasp_xz, theta, axis, across, depth, radius_m, gain_per_s)
 
+    def _offset(self, pose: FloatArray, k: int) -> tuple[float, float]:
+        """The hand's offset from candidate ``k``'s grasp: along the approach (<= 0 before the
+        grasp) and across it, m."""
+        dx, dz = float(pose[0]) - float(self.grasp_xz[k, 0]), float(pose[1]) - float(self.grasp_xz[k, 1])
+        ax, az = self.axis[k].tolist()
+        cx, cz = self.across[k].tolist()
+        return dx * ax + dz * az, dx * cx + dz * cz
+
+    def _inside(self, s: float, e: float, k: int) -> bool:
+        return -float(self.depth_m[k]) - self.radius_m <= s and abs(e) <= self.radius_m
+
     def in_corridor(self, pose: FloatArray, k: int) -> bool:
         """Whether the hand at ``pose`` (3,) is inside candidate ``k``'s approach corridor."""
-        dx, dz = float(pose[0]) - float(self.grasp_xz[k, 0]), float(pose[1]) - float(self.grasp_xz[k, 1])
-        s = dx * float(self.axis[k, 0]) + dz * float(self.axis[k, 1])
-        e = dx * float(self.across[k, 0]) + dz * float(self.across[k, 1])
-        return -float(self.depth_m[k]) - self.radius_m <= s and abs(e) <= self.radius_m
+        return self._inside(*self._offset(pose, k), k)
 
     def apply(self, pose: FloatArray, velocity: FloatArray, k: int, strength: float) -> FloatArray:
         """The (2,) velocity (m/s) guided on candidate ``k``'s approach from the hand's ``pose``
@@ -92,14 +100,12 @@ class ApproachGuide:
         itself (the same array) outside the corridor or at ``strength`` <= 0 (clipped to at most 1)."""
         if strength <= 0.0:
             return velocity
-        px, pz, theta = pose.tolist()
-        gx, gz = self.grasp_xz[k].tolist()
+        theta = float(pose[2])
         ax, az = self.axis[k].tolist()
         cx, cz = self.across[k].tolist()
-        dx, dz = px - gx, pz - gz
-        s, e = dx * ax + dz * az, dx * cx + dz * cz  # along the approach (<= 0 before the grasp), across
+        s, e = self._offset(pose, k)
         depth = float(self.depth_m[k])
-        if not (-depth - self.radius_m <= s and abs(e) <= self.radius_m):
+        if not self._inside(s, e, k):
             return velocity
         alpha = min(1.0, strength)
         vx, vz = velocity.tolist()
