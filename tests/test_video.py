@@ -10,6 +10,8 @@ import functools
 import math
 import multiprocessing as mp
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import imageio_ffmpeg
@@ -302,6 +304,43 @@ def test_a_workers_error_is_raised_here_and_the_workers_stop() -> None:
         list(stream)
     assert any("in frame worker" in note for note in excinfo.value.__notes__)
     assert not mp.active_children()
+
+
+UNGUARDED_SCRIPT = """
+import functools, sys
+import numpy as np
+from mjassist.errors import MjassistError
+from mjassist.viz.frame_workers import FrameStream
+
+class Renderer:
+    def __init__(self, ballast):
+        self.ballast = ballast
+    def __enter__(self):
+        return self
+    def __exit__(self, *exc):
+        pass
+    def frame(self, i):
+        return np.zeros((2, 2, 3), np.uint8)
+
+# No main guard, and a factory far larger than a pipe's buffer (a trial log is).
+factory = functools.partial(Renderer, bytes(8 * 2**20))
+try:
+    with FrameStream(factory, range(10), workers=2, here=False) as stream:
+        list(stream)
+except MjassistError as err:
+    print(err)
+    sys.exit(3)
+"""
+
+
+def test_a_script_without_a_main_guard_gets_an_error_not_a_hang(tmp_path: Path) -> None:
+    script = tmp_path / "unguarded.py"
+    script.write_text(UNGUARDED_SCRIPT)
+    done = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, timeout=120, cwd=tmp_path
+    )
+    assert done.returncode == 3, done.stderr[-2000:]
+    assert "frame workers ended" in done.stdout and '__name__ == "__main__"' in done.stdout
 
 
 def test_frames_rendered_by_workers_are_the_serial_ones() -> None:

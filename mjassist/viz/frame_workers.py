@@ -15,7 +15,10 @@ frames are identical whichever process rendered them. ``n = 1`` renders everythi
 The factory is pickled here with the scene's ``MjSpec`` left out (it does not pickle; the workers
 render from the compiled model) and free ``MjvCamera``s rebuilt field by field. Workers ignore
 Ctrl-C: this process stops them (on Ctrl-C, an exception, or an early exit from the ``with``
-block) and raises a worker's exception as its own, with the worker's traceback as a note.
+block) and raises a worker's exception as its own, with the worker's traceback as a note. The
+spawn method re-runs the main script in each worker: a script that renders with workers keeps its
+top-level code under ``if __name__ == "__main__":`` (without it the workers die at start and the
+error says so).
 
 >>> with FrameStream(functools.partial(TrialRenderer, log), range(len(log)), workers=2) as frames:
 ...     for rgb in frames:   # (height, width, 3) uint8, step 0 first
@@ -121,13 +124,18 @@ class FrameStream:
             self._next = ctx.Value("i", 0)  # the next chunk to claim
             self._free = ctx.Semaphore(self.slots)
             self._results: Any = ctx.Queue()
-            payload = dumps(self._make)
+            # The factory and the steps go through a queue, not the process arguments: a spawned
+            # child that dies before reading its arguments (a script without a main guard) would
+            # leave start() blocked on a full pipe for ever.
+            self._inbox: Any = ctx.Queue()
+            payload = dumps((self._make, self.steps, self.chunks))
             try:
                 for w in range(1 if self.here else 0, self.workers):
-                    args = (payload, self.steps, self.chunks, self._next, self._free, self._results)
+                    args = (self._inbox, self._next, self._free, self._results)
                     p = ctx.Process(target=_work, args=args, name=f"frames-{w}", daemon=True)
-                    self._procs.append(p)
                     p.start()
+                    self._procs.append(p)
+                    self._inbox.put(payload)
             except BaseException:
                 self._stop()
                 raise
@@ -195,7 +203,9 @@ class FrameStream:
                 if failed or all(p.exitcode is not None for p in self._procs):
                     codes = [p.exitcode for p in self._procs]
                     raise MjassistError(
-                        f"frame workers ended (exit codes {codes}) before sending chunk {c} of the video"
+                        f"frame workers ended (exit codes {codes}) before sending chunk {c} of the "
+                        "video; they start with the spawn method, which re-runs the main script: keep "
+                        'a script\'s top-level code under `if __name__ == "__main__":`, or pass workers=1'
                     ) from None
 
     @staticmethod
@@ -217,24 +227,25 @@ class FrameStream:
             if p.is_alive():
                 p.kill()
                 p.join(JOIN_S)
-        if self._procs:
-            self._results.cancel_join_thread()
-            self._results.close()
+        for q in (getattr(self, "_results", None), getattr(self, "_inbox", None)):
+            if q is not None:
+                q.cancel_join_thread()  # a dead worker leaves its queue's pipe full: do not wait
+                q.close()
         self._procs = []
 
 
-def _work(
-    payload: bytes, steps: list[int], chunks: list[tuple[int, int]], next_chunk: Any, free: Any, out: Any
-) -> None:
-    """A worker: claim chunks (index ranges into ``steps``) until none is left, rendering each
-    into ``out`` as ("frame", chunk, index, rgb)."""
+def _work(inbox: Any, next_chunk: Any, free: Any, out: Any) -> None:
+    """A worker: take the pickled (factory, steps, chunks) from ``inbox``, then claim chunks
+    (index ranges into ``steps``) until none is left, rendering each into ``out`` as ("frame",
+    chunk, index, rgb)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the reader stops the workers
     # One rasteriser thread per worker: llvmpipe starts one per core in every process otherwise,
     # and the processes already fill the cores (unless the user chose a number).
     os.environ.setdefault("LP_NUM_THREADS", "1")
     name = mp.current_process().name
     try:
-        with pickle.loads(payload)() as renderer:
+        make, steps, chunks = pickle.loads(inbox.get())
+        with make() as renderer:
             while True:
                 free.acquire()
                 with next_chunk.get_lock():

@@ -35,6 +35,7 @@ import functools
 import logging
 import math
 import numbers
+import os
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from time import perf_counter
@@ -360,15 +361,16 @@ def _frames(renderer: TrialRenderer, every: int) -> Iterator[NDArray[np.uint8]]:
 
 class Mp4Writer:
     """Context-managed H.264 (yuv420p) MP4 writer of (height, width, 3) uint8 RGB frames through
-    ``imageio_ffmpeg``. Frames go to ``<stem>.partial.mp4``, renamed to ``path`` on a clean exit
-    and deleted on an error, so ``path`` never holds a truncated video. Sizes must be even."""
+    ``imageio_ffmpeg``. Frames go to ``<stem>.<pid>.partial.mp4`` (one per process: two writers of
+    one path never share it), renamed to ``path`` on a clean exit and deleted on an error, so
+    ``path`` never holds a truncated video. Sizes must be even."""
 
     def __init__(self, path: str | Path, *, width: int, height: int, fps: float) -> None:
         import imageio_ffmpeg
 
         self.path, self.size, self.count = _check_path(path), _check_even(width, height), 0
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._tmp = self.path.with_name(self.path.stem + ".partial.mp4")
+        self._tmp = self.path.with_name(f"{self.path.stem}.{os.getpid()}.partial.mp4")
         # macro_block_size=1: ffmpeg never rescales (yuv420p itself needs even sizes). x264's
         # veryfast preset: 6 instead of 11 ms of CPU a 640x480 frame (the default, medium), files
         # no larger at the same quality (crf 25) for these mostly still, flat-shaded frames.
