@@ -122,6 +122,18 @@ def _num(x: float | None, fmt: str) -> str:
     return "–" if x is None else format(x, fmt)
 
 
+def _failures_line(group: dict) -> list[str]:
+    """Where the best assisted mode's failed trials ended (``experiment.outcomes``), if counted."""
+    from mjassist.experiment.outcomes import FAILURES
+
+    best = group.get("best_assisted")
+    counts = group["modes"][best].get("outcomes") if best else None
+    if not counts:
+        return []
+    failed = ", ".join(f"{k.replace('_', ' ')} {counts[k]}" for k in FAILURES if counts[k]) or "none"
+    return [f"- {best}'s failed trials ended: {failed} (of {group['modes'][best]['n']} trials)"]
+
+
 def evaluation_table(
     e: dict, command: str = "python tools/regen_results.py --evaluation", *, switches: bool = False
 ) -> str:
@@ -162,6 +174,7 @@ def evaluation_table(
                 f"{_num(t.get('ratio_of_medians'), '.2f')}× manual (Wilcoxon p = {_num(t['p'], '.2g')}, "
                 f"Holm {_num(t['p_holm'], '.2g')})"
             )
+        lines += _failures_line(group)
         lines.append("")
     split = ", ".join(
         f"{name}: {v['scenes']} scenes, seeds {v['seed_range'][0]}–{v['seed_range'][1]}"

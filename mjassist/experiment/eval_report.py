@@ -9,6 +9,7 @@ from typing import Any
 
 from mjassist.errors import InvalidArgumentError
 from mjassist.experiment.eval_summary import FORMAT, POOLED, shown_groups
+from mjassist.experiment.outcomes import OUTCOMES
 from mjassist.outputs import atomic_path, check_out_dir
 
 __all__ = ["number", "stars", "write_report"]
@@ -65,6 +66,7 @@ def _group_md(name: str, g: Mapping[str, Any]) -> list[str]:
     for mode, s in g["modes"].items():
         cells = " | ".join(number(s[key], fmt) for _, key, fmt in MODE_COLUMNS)
         lines.append(f"| {mode} | {s['n']} | {cells} |")
+    lines += _outcomes_md(g["modes"])
     if not g["comparisons"]:
         return [*lines, ""]
     lines += [
@@ -85,6 +87,23 @@ def _group_md(name: str, g: Mapping[str, Any]) -> list[str]:
     return [*lines, ""]
 
 
+def _outcomes_md(modes: Mapping[str, Any]) -> list[str]:
+    """Where each mode's trials ended (``outcomes``), as counts; nothing for older summaries."""
+    counted = {m: s["outcomes"] for m, s in modes.items() if s.get("outcomes")}
+    if not counted:
+        return []
+    lines = [
+        "",
+        "Where the trials ended (counts; see *How to read*):",
+        "",
+        "| mode | " + " | ".join(k.replace("_", " ") for k in OUTCOMES) + " |",
+        "|---|" + "---:|" * len(OUTCOMES),
+    ]
+    for mode, c in counted.items():
+        lines.append(f"| {mode} | " + " | ".join(str(c.get(k, 0)) for k in OUTCOMES) + " |")
+    return lines
+
+
 HOW_TO_READ = """\
 **How to read.** Rates are over all trials of a mode. *time s* is the median time to success with
 failures counted at the timeout; *success time s* is over grasp successes only; errors are medians
@@ -94,6 +113,11 @@ the mode's median time over the reference's, *grasp Δ* the difference in succes
 the discordant pairs n01 (reference failed, mode succeeded) / n10. p is McNemar's exact test for
 success and the Wilcoxon signed-rank test otherwise; (Holm) is adjusted over every test of the
 group; * < 0.05, ** < 0.01, *** < 0.001 after Holm. Negative Δ time, error and keys favour the mode.
+Each trial ends in one outcome, checked in this order: *grasp* (a grasp success), *no close* (the
+fingers never closed), *disturbed* (another object moved over 10 mm or 10° before the close), *not
+held* (the target was not lifted and held 1 s), *off position* (held, the close over 1 cm from the
+intended grasp), *off tilt* (held within 1 cm of the intended grasp, over 15° from its orientation:
+the intended place in another orientation, which position-only input cannot ask for).
 """
 
 

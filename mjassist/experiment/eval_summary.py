@@ -19,6 +19,7 @@ import numpy as np
 
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
 from mjassist.experiment import stats
+from mjassist.experiment.outcomes import outcome_counts, outcomes
 from mjassist.outputs import strict
 from mjassist.provenance import row_versions, versions
 
@@ -91,7 +92,8 @@ def _value(kind: str, name: str, raw: object, line: int) -> object:
 def parse_rows(rows: Sequence[Mapping[str, object]]) -> dict[str, np.ndarray]:
     """The rows as columns: ``{name: (n,) array}`` for every known column present in all rows
     (bools as bool, numbers as float64 with NaN, names as str; ``split`` "" when absent; a
-    failure's NaN ``time_to_success_s`` becomes its ``timeout_s``). Raises InvalidArgumentError
+    failure's NaN ``time_to_success_s`` becomes its ``timeout_s``), and each trial's ``outcome``
+    (``outcomes.outcomes``) when the columns it needs are there. Raises InvalidArgumentError
     for a missing required column, a value that does not parse, or a trial that appears twice."""
     if isinstance(rows, str | bytes | Mapping) or not isinstance(rows, Sequence):
         raise InvalidTypeError(f"rows must be a list of row dicts; got {type(rows).__name__}")
@@ -117,6 +119,9 @@ def parse_rows(rows: Sequence[Mapping[str, object]]) -> dict[str, np.ndarray]:
         table[c] = np.array(values, dtype=dtype)
     if "split" not in table:
         table["split"] = np.full(len(rows), "", dtype=str)
+    kinds = outcomes(table)
+    if kinds is not None:
+        table["outcome"] = kinds
     if "timeout_s" in table:  # failures count at the timeout, even where a writer left the time out
         t = table["time_to_success_s"]
         table["time_to_success_s"] = np.where(~table["grasp_success"] & np.isnan(t), table["timeout_s"], t)
@@ -187,6 +192,7 @@ def mode_stats(table: Mapping[str, np.ndarray], idx: np.ndarray) -> dict[str, ob
         "mean_intent_switches": _stat(table, "intent_switches", idx, np.mean),
         "mean_max_displacement_mm": _stat(table, "max_displacement_mm", idx, np.mean),
         "mean_max_rotation_deg": _stat(table, "max_rotation_deg", idx, np.mean),
+        "outcomes": outcome_counts(table.get("outcome"), idx),
     }
 
 
