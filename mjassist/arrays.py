@@ -1,4 +1,4 @@
-"""The array types every stage annotates with (numpy arrays of float64 and int64)."""
+"""The array types every stage annotates with (numpy arrays of float64, int64 and bool)."""
 
 from __future__ import annotations
 
@@ -7,3 +7,4 @@ from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]

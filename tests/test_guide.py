@@ -12,7 +12,7 @@ from test_assist import bank_on
 from test_protocol_assistance import _grasp
 
 from mjassist.assistance.assist import Assistant
-from mjassist.assistance.guide import ALIGN_RAD, FULL_GUIDE_M, ApproachGuide
+from mjassist.assistance.guide import ALIGN_RAD, FULL_GUIDE_M, LINE_UP_M, ApproachGuide
 from mjassist.assistance.plan import merge_near_duplicates
 from mjassist.assistance.trajectory import DEFAULT_PREGRASP_M
 from mjassist.grasping.grasps import approach_axis
@@ -45,13 +45,31 @@ def test_outside_the_corridor_or_without_assistance_the_velocity_is_untouched() 
 
 
 def test_deep_in_the_corridor_the_motion_across_is_replaced_by_feedback_onto_the_axis() -> None:
-    guide = _vertical_guide()
-    # 1 cm above the grasp, 5 mm to the side, a diagonal key: across = -gain e, along kept.
-    out = guide.apply(_at(0.005, 0.01), np.array([0.07, -0.07]), 0, 1.0)
-    np.testing.assert_allclose(out, [-GAIN * 0.005, -0.07])
+    guide, e = _vertical_guide(), 0.75 * LINE_UP_M
+    # 1 cm above the grasp, 3 mm to the side, a diagonal key: across = -gain e, along kept.
+    out = guide.apply(_at(e, 0.01), np.array([0.07, -0.07]), 0, 1.0)
+    np.testing.assert_allclose(out, [-GAIN * e, -0.07])
     # Half the assistance weight: half way from the user's motion across to the feedback.
-    half = guide.apply(_at(0.005, 0.01), np.array([0.07, -0.07]), 0, 0.5)
-    np.testing.assert_allclose(half, [0.5 * 0.07 + 0.5 * -GAIN * 0.005, -0.07])
+    half = guide.apply(_at(e, 0.01), np.array([0.07, -0.07]), 0, 0.5)
+    np.testing.assert_allclose(half, [0.5 * 0.07 + 0.5 * -GAIN * e, -0.07])
+
+
+def test_pushed_in_off_the_axis_the_hand_is_lined_up_before_it_goes_deeper() -> None:
+    guide, down, e = _vertical_guide(), np.array([0.0, -0.1]), 0.01
+    # 1 cm to the side, 3 cm back (where the fade-in alone would correct a third of the motion
+    # across): held at its depth, the full feedback onto the axis.
+    np.testing.assert_allclose(guide.apply(_at(e, 0.03), down, 0, 1.0), [-GAIN * e, 0.0])
+    # Before the pre-grasp pose the fingers are still far from the target: nothing is lined up.
+    np.testing.assert_allclose(guide.apply(_at(e, DEPTH + 0.005), down, 0, 1.0), down)
+    # Half the assistance weight: half way, across and along.
+    np.testing.assert_allclose(guide.apply(_at(e, 0.03), down, 0, 0.5), [-0.5 * GAIN * e, -0.05])
+    # Lined up (within LINE_UP_M), the push goes in at full speed.
+    np.testing.assert_allclose(guide.apply(_at(0.5 * LINE_UP_M, 0.03), down, 0, 1.0)[1], -0.1)
+    # Moving out or sideways is not lined up: the fade-in lets the user leave.
+    side = np.array([0.1, 0.0])
+    fade = (0.03 - FULL_GUIDE_M) / (DEPTH - FULL_GUIDE_M)
+    out = guide.apply(_at(e, 0.03), side, 0, 1.0)
+    np.testing.assert_allclose(out, [0.1 + (1 - fade) * (-GAIN * e - 0.1), 0.0])
 
 
 def test_the_guide_across_fades_in_from_the_pregrasp_pose() -> None:
@@ -160,3 +178,18 @@ def test_grasps_on_one_approach_line_merge_into_the_best_ranked() -> None:
     tilted = _grasp(0.0, 0.05, math.radians(30.0), 1)
     along = _grasp(*(np.array([0.0, 0.05]) - 0.02 * approach_axis(math.radians(30.0))), math.radians(30.0), 1)
     assert merge_near_duplicates([tilted, along]) == [tilted]
+
+
+def test_a_grasp_with_another_further_in_on_its_line_is_marked() -> None:
+    down, right = np.array([0.0, -1.0]), np.array([1.0, 0.0])
+    # Candidate 0 at the origin; 1 3 cm further in on its line; 2 beside it, 3 cm off the line.
+    guide = ApproachGuide(
+        np.array([[0.0, 0.0], [0.001, -0.03], [0.03, -0.03]]),
+        np.zeros(3),
+        np.stack([down] * 3),
+        np.stack([right] * 3),
+        np.full(3, DEPTH),
+        RADIUS,
+        GAIN,
+    )
+    np.testing.assert_array_equal(guide.line_goes_on(), [True, False, False])

@@ -132,6 +132,7 @@ class Assistant:
         # Every candidate's grasp and approach axis: the guide's corridors, the resting and the
         # pressing-on checks read them.
         self.approach = ApproachGuide.from_bank(bank, radius_m=guide_radius_m)
+        self._line_goes_on = self.approach.line_goes_on()
         rule = ARBITRATIONS[self.mode] if arbitration is None else checked_arbitration(arbitration)
         self.bank, self.dt_s = bank, bank.dt_s
         self.gains = gains if gains is not None else solve_gains(schedule, bank.dt_s, bank.states.shape[1])
@@ -239,9 +240,11 @@ class Assistant:
         if self.guide and weight > 0.0:
             velocity = self.approach.apply(pose, velocity, sel, weight)
         # Pressing on along the approach at the grasp confirms it as releasing the keys does (a
-        # continuous input is seldom exactly still, and blend's robot action ignores the push).
+        # continuous input is seldom exactly still, and blend's robot action ignores the push),
+        # unless another grasp lies further in on the same line: the push may mean that one.
         at_grasp = self._at_grasp(pose, sel, int(est.steps_to_go[sel]))
-        if not (at_grasp and (idle or self._pushing_in(user_velocity, sel))):
+        pushing_on = not self._line_goes_on[sel] and self._pushing_in(user_velocity, sel)
+        if not (at_grasp and (idle or pushing_on)):
             self._settling = 0
             return velocity
         if not self.home:  # the ablation without homing: close where the hand is

@@ -13,7 +13,16 @@ to the assistance weight ``strength`` in [0, 1]:
 - lets the hand go no deeper than the grasp, slowing within its last ``speed / gain_per_s``,
   and no deeper than the pre-grasp pose (or where it is, if deeper) while the hand is turned
   more than ``ALIGN_RAD`` off the grasp's orientation (a hand still turning, after the intent
-  changed between two grasps of one object, would land its fingers on the object's top).
+  changed between two grasps of one object, would land its fingers on the object's top);
+- lines the hand up first when the user pushes in past the pre-grasp pose while more than
+  ``LINE_UP_M`` off the axis: the feedback across acts in full and the hand goes no deeper (as
+  for the turn) until it is back within ``LINE_UP_M`` (a user coming straight down onto a tilted
+  approach would otherwise enter the corridor from its side and land a finger on the target's
+  edge). Moving out or sideways is not lined up: the fade-in still lets a user leave.
+
+``line_goes_on`` marks the grasps with another one further in on their approach line: there the
+assistant does not take a push on along the approach as confirming the grasp (it may mean the
+deeper one); releasing the keys still does.
 
 Backing out along the axis is never held back, and the intent estimate still reads the user's own
 input, so a user who means another grasp is let go as before (pull away, or back out and leave).
@@ -25,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mjassist.arrays import FloatArray
+from mjassist.arrays import BoolArray, FloatArray
 from mjassist.assistance.trajectory import TrajectoryBank
 from mjassist.checks import real as _real
 from mjassist.geometry.se2 import angle_difference
@@ -36,6 +45,9 @@ GUIDE_RADIUS_M = 0.02  # the corridor's half-width: a key's 4 mm step per contro
 GUIDE_GAIN_PER_S = 8.0  # as the homing: 0.1 m/s stops within 12 mm; lateral 5 mm -> 1.5 mm in 0.15 s
 ALIGN_RAD = np.deg2rad(10.0)  # twice the assistant's close tolerance: the turn is nearly done
 FULL_GUIDE_M = 0.02  # from here to the grasp the fingers are among the neighbours: fully guided
+# Pushed in further off the axis than a key's step per tick, the open fingers land on the target's
+# edge before the fade-in has lined them up (a user coming straight down onto a tilted approach).
+LINE_UP_M = 0.004
 MAX_DEPTH_M = 0.1  # a reach that starts straight above its grasp: the guide still acts near it only
 ON_LINE_M = 1e-6  # a waypoint this close to the approach line belongs to the approach leg
 
@@ -79,6 +91,15 @@ class ApproachGuide:
             arr.flags.writeable = False
         return cls(grasp_xz, theta, axis, across, depth, radius_m, gain_per_s)
 
+    def line_goes_on(self) -> BoolArray:
+        """(m,) whether another candidate's grasp lies further in along each candidate's approach
+        line (past its grasp, within the corridor's radius of the line): pushing on at such a
+        grasp may mean the deeper one."""
+        d = self.grasp_xz[None, :, :] - self.grasp_xz[:, None, :]  # (m, m, 2): grasp j from grasp k
+        along = np.einsum("kjd,kd->kj", d, self.axis)
+        across = np.abs(np.einsum("kjd,kd->kj", d, self.across))
+        return np.asarray(np.any((along > 0.0) & (across <= self.radius_m), axis=1))
+
     def _offset(self, pose: FloatArray, k: int) -> tuple[float, float]:
         """The hand's offset from candidate ``k``'s grasp: along the approach (<= 0 before the
         grasp) and across it, m."""
@@ -114,10 +135,13 @@ class ApproachGuide:
             across = alpha * min(1.0, max(0.0, (s + depth) / (depth - FULL_GUIDE_M)))
         else:
             across = alpha
-        vc += across * (-self.gain_per_s * e - vc)
         deepest = -self.gain_per_s * s  # the fastest the hand may still go in (negative past the grasp)
+        hold = max(0.0, -self.gain_per_s * (s + depth))  # no deeper than the pre-grasp pose (or here)
+        if va > 0.0 and abs(e) > LINE_UP_M and s > -depth:  # pushed in off the axis, past the pre-grasp
+            across, deepest = alpha, min(deepest, hold)
+        vc += across * (-self.gain_per_s * e - vc)
         if abs(float(angle_difference(theta, self.theta_rad[k]))) > ALIGN_RAD:
-            deepest = min(deepest, max(0.0, -self.gain_per_s * (s + depth)))  # held, not pushed back
+            deepest = min(deepest, hold)  # held, not pushed back
         if va > deepest:
             va += alpha * (deepest - va)
         return np.array([va * ax + vc * cx, va * az + vc * cz])
