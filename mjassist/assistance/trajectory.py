@@ -21,9 +21,8 @@ from enum import StrEnum
 
 import mujoco
 import numpy as np
-from numpy.typing import NDArray
 
-from mjassist.arrays import FloatArray, IntArray
+from mjassist.arrays import BoolArray, FloatArray, IntArray
 from mjassist.checks import real as _real
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
 from mjassist.geometry.se2 import wrap_angle
@@ -34,8 +33,6 @@ from mjassist.hands.hand import Hand, shipped_hand
 from mjassist.scene.scene import Scene
 
 log = logging.getLogger(__name__)
-
-BoolArray = NDArray[np.bool_]
 
 CONTROL_DT_S = 0.04
 REACH_SPEED_M_S = 0.1

@@ -15,15 +15,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
-from mjassist.arrays import FloatArray, IntArray
+from mjassist.arrays import BoolArray, FloatArray, IntArray
 from mjassist.grasping.grasps import OPENING_MARGIN_M
 from mjassist.hands.hand import Hand
 from mjassist.perception.features import SurfaceFeatures
-
-BoolArray = NDArray[np.bool_]
 
 LINE_WIDTH_M = 0.002  # a feature this close to the line is on it (the scan's point spacing ~1 mm)
 FACING_COS = np.cos(np.deg2rad(70.0))  # a face "faces" the line if its normal is within 70 deg

@@ -15,16 +15,13 @@ from enum import StrEnum
 
 import mujoco
 import numpy as np
-from numpy.typing import NDArray
 
-from mjassist.arrays import FloatArray
+from mjassist.arrays import BoolArray, FloatArray, IntArray
 from mjassist.errors import InvalidArgumentError, InvalidTypeError
 from mjassist.geometry import plane, se2
 from mjassist.geometry.space import SE2
 from mjassist.hands.hand import Hand, shipped_hand
 from mjassist.scene.scene import Scene
-
-BoolArray = NDArray[np.bool_]
 
 OPENING_MARGIN_M = 0.004  # each finger stands this far off its contact before closing
 PENETRATION_TOLERANCE_M = 1e-3
@@ -221,7 +218,7 @@ def suppress_duplicates(
     min_distance_m: float = 0.01,
     min_angle_rad: float = np.deg2rad(15.0),
     max_keep: int | None = None,
-) -> NDArray[np.int64]:
+) -> IntArray:
     """Greedy non-maximum suppression: indices of ``poses`` (m, 3), best ``scores`` first, such
     that no two kept poses are within both ``min_distance_m`` and ``min_angle_rad``."""
     poses = np.asarray(poses, float).reshape(-1, 3)

@@ -16,17 +16,14 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from mjassist.arrays import FloatArray, IntArray
+from mjassist.arrays import BoolArray, FloatArray, IntArray
 from mjassist.errors import InvalidArgumentError
 from mjassist.geometry import se3
 from mjassist.grasping.grasps import DEFAULT_MAX_TILT_RAD, PENETRATION_TOLERANCE_M, SWEEP_STEP_M
 from mjassist.perception.depth import PointCloud
 from mjassist.scene.spatial_scene import SpatialScene
-
-BoolArray = NDArray[np.bool_]
 
 # A sensed point this close to a ray's line lies on it. The fused cloud's pitch on a face is
 # 1-2.7 mm (five 320x240 cameras); 2 mm catches a point of every face the ray crosses while the

@@ -117,17 +117,19 @@ class FrameStream:
         self._make = make_renderer
         self._stack = contextlib.ExitStack()
         self._procs: list[Any] = []
+        self._results: Any = None  # the workers' queues (with more than one process)
+        self._inbox: Any = None
 
     def __enter__(self) -> FrameStream:
         if self.workers > 1:
             ctx = mp.get_context("spawn")
             self._next = ctx.Value("i", 0)  # the next chunk to claim
             self._free = ctx.Semaphore(self.slots)
-            self._results: Any = ctx.Queue()
+            self._results = ctx.Queue()
             # The factory and the steps go through a queue, not the process arguments: a spawned
             # child that dies before reading its arguments (a script without a main guard) would
             # leave start() blocked on a full pipe for ever.
-            self._inbox: Any = ctx.Queue()
+            self._inbox = ctx.Queue()
             payload = dumps((self._make, self.steps, self.chunks))
             try:
                 for w in range(1 if self.here else 0, self.workers):
@@ -227,7 +229,7 @@ class FrameStream:
             if p.is_alive():
                 p.kill()
                 p.join(JOIN_S)
-        for q in (getattr(self, "_results", None), getattr(self, "_inbox", None)):
+        for q in (self._results, self._inbox):
             if q is not None:
                 q.cancel_join_thread()  # a dead worker leaves its queue's pipe full: do not wait
                 q.close()
