@@ -27,6 +27,7 @@ from mjassist.experiment.executors import (
     TlsFiles,
     dask_executor,
     open_executor,
+    worker_settings,
     worker_versions,
 )
 from mjassist.experiment.study import StudyConfig, run_study
@@ -235,16 +236,24 @@ def test_a_tls_scheduler_takes_only_clients_with_certificates(tmp_path, monkeypa
             pass
 
 
+LEAN = {"MALLOC_TRIM_THRESHOLD_": None, "profile": False}  # the local cluster's worker settings
+
+
 class _StubClient:
     """What ``_check_workers`` asks of a client: ``run(fn)`` on every worker."""
 
-    def __init__(self, found: dict[str, str]) -> None:
+    def __init__(self, found: dict[str, str], settings: dict[str, dict] | None = None) -> None:
         self.found = found
+        self.settings = settings or dict.fromkeys(found, LEAN)
         self.ran: list[str] = []
 
     def run(self, fn: Callable[[], Any]) -> dict[str, Any]:
         self.ran.append(fn.__name__)
-        return dict(self.found) if fn is worker_versions else {a: None for a in self.found}
+        if fn is worker_versions:
+            return dict(self.found)
+        if fn is worker_settings:
+            return dict(self.settings)
+        return {a: None for a in self.found}
 
 
 def test_workers_with_other_versions_are_named(caplog) -> None:
@@ -258,9 +267,39 @@ def test_workers_with_other_versions_are_named(caplog) -> None:
         _check_workers(client)
     warned = [r.getMessage() for r in caplog.records]
     assert len(warned) == 1 and "tcp://10.0.0.3:1" in warned[0] and other in warned[0]
-    assert client.ran == ["worker_versions", "single_threaded_blas"]
+    assert client.ran == ["worker_versions", "single_threaded_blas", "worker_settings"]
     rows = [{"versions": mine}, {"versions": other}, {"versions": mine}]
     assert row_versions(rows) == sorted({mine, other})
+
+
+def test_workers_with_dasks_slow_defaults_get_a_hint(caplog) -> None:
+    from mjassist.experiment.executors import _check_workers
+
+    mine = worker_versions()
+    dask_default = {"MALLOC_TRIM_THRESHOLD_": "65536", "profile": True}
+    client = _StubClient(
+        {"tcp://10.0.0.2:1": mine, "tcp://10.0.0.3:1": mine},
+        {"tcp://10.0.0.2:1": LEAN, "tcp://10.0.0.3:1": dask_default},
+    )
+    with caplog.at_level("INFO", logger="mjassist"):
+        _check_workers(client)
+    hints = [r.getMessage() for r in caplog.records]
+    assert len(hints) == 1 and hints[0].startswith("1 of 2 workers") and "docs/cluster.md" in hints[0]
+    caplog.clear()
+    with caplog.at_level("INFO", logger="mjassist"):
+        _check_workers(_StubClient({"tcp://10.0.0.2:1": mine}))
+    assert not caplog.records
+
+
+def test_local_workers_run_lean_and_this_environment_is_left_as_it_was() -> None:
+    before = dict(os.environ)
+    with dask_executor(ClusterSpec(n_local=1)) as executor:
+        assert dict(os.environ) == before  # the nanny's variables were taken back out
+        settings = list(executor.client.run(worker_settings).values())
+        blas = list(executor.client.run(lambda: os.environ.get("OPENBLAS_NUM_THREADS")).values())
+    assert dict(os.environ) == before
+    assert settings == [LEAN]
+    assert blas == ["1"]
 
 
 def test_a_worker_without_mjassist_is_one_error() -> None:

@@ -30,6 +30,15 @@ Job = TypeVar("Job")
 # Dask's own default for the workers a nanny starts; set explicitly so a user's Dask
 # configuration cannot make a local cluster's BLAS multi-threaded.
 SINGLE_THREADED_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+# Dask's worker defaults suit memory-heavy dataframe work; these trials are small and CPU-bound.
+# The nanny's MALLOC_TRIM_THRESHOLD_=65536 also freezes glibc's mmap threshold at 128 kB, so
+# numpy's many larger temporaries are mapped, zeroed and unmapped on every allocation; the
+# statistical profiler samples the task thread's stack every 10 ms for a dashboard a local cluster
+# does not have. Together they cost these trials about 15 % here (docs/cluster.md).
+LOCAL_WORKER_CONFIG = {
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+    "distributed.worker.profile.enabled": False,
+}
 CONNECT_TIMEOUT_S = 10.0
 SCHEMES = ("tcp", "tls")
 INSTALL_HINT = "install it with: pip install 'mjassist[cluster]' (dask[distributed])"
@@ -285,8 +294,15 @@ def dask_executor(spec: ClusterSpec, tls: TlsFiles = TlsFiles()) -> Iterator[Das
         )
     with contextlib.ExitStack() as stack:
         if spec.n_local is not None:
-            cluster = stack.enter_context(
-                distributed.LocalCluster(
+            import dask
+
+            # A nanny writes its workers' variables (BLAS threads, PYTHONHASHSEED) into this
+            # process's environment before it spawns them; put it back, so that nothing this
+            # process starts later inherits them.
+            environ_before = dict(os.environ)
+            stack.callback(_restore_environ, environ_before)
+            with dask.config.set(LOCAL_WORKER_CONFIG):  # each nanny keeps a copy, for restarts
+                cluster = distributed.LocalCluster(
                     n_workers=spec.n_local,
                     threads_per_worker=1,
                     processes=True,
@@ -298,7 +314,8 @@ def dask_executor(spec: ClusterSpec, tls: TlsFiles = TlsFiles()) -> Iterator[Das
                     env=SINGLE_THREADED_ENV,
                     silence_logs=logging.ERROR,
                 )
-            )
+            stack.enter_context(cluster)
+            _restore_environ(environ_before)
             client = stack.enter_context(distributed.Client(cluster))
         else:
             if spec.tls and not tls.given and not _tls_configured():
@@ -319,6 +336,15 @@ def dask_executor(spec: ClusterSpec, tls: TlsFiles = TlsFiles()) -> Iterator[Das
                 ) from None
         _check_workers(client)
         yield DaskExecutor(client)
+
+
+def _restore_environ(before: dict[str, str]) -> None:
+    """Set this process's environment back to ``before``."""
+    for key in set(os.environ) - set(before):
+        del os.environ[key]
+    for key, value in before.items():
+        if os.environ.get(key) != value:
+            os.environ[key] = value
 
 
 def _tls_configured() -> bool:
@@ -342,6 +368,28 @@ def _check_workers(client: Any) -> None:
             log.warning("worker %s has %s (here: %s): its rows record it", address, found, mine)
     # Dask's nanny starts remote workers with single-threaded BLAS; make sure of it.
     client.run(single_threaded_blas)
+    slowed = sorted(a for a, s in client.run(worker_settings).items() if s != _LEAN_SETTINGS)
+    if slowed:
+        log.info(
+            "%d of %d workers run with Dask's MALLOC_TRIM_THRESHOLD_ or its profiler, which slow "
+            "these trials by about 15 %%: docs/cluster.md, 'Worker settings', says how to turn them off",
+            len(slowed),
+            len(theirs),
+        )
+
+
+_LEAN_SETTINGS = {"MALLOC_TRIM_THRESHOLD_": None, "profile": False}
+
+
+def worker_settings() -> dict[str, Any]:
+    """The two Dask worker settings that slow these trials (``LOCAL_WORKER_CONFIG``), as this
+    process has them: ``{"MALLOC_TRIM_THRESHOLD_": "65536" | None, "profile": bool}``."""
+    import dask
+
+    return {
+        "MALLOC_TRIM_THRESHOLD_": os.environ.get("MALLOC_TRIM_THRESHOLD_"),
+        "profile": bool(dask.config.get("distributed.worker.profile.enabled", default=True)),
+    }
 
 
 def for_rendering(executor: Executor) -> Executor:
