@@ -1,6 +1,8 @@
-"""Benchmark the executors on one evaluation: serial, a local pool of 2 processes and a Dask
-LocalCluster of 2 workers, in one run; throughput (trials/s) and its ratio to serial, the
-cluster's start-up and teardown, and the SHA-256 of each executor's trials.csv (equal: same rows).
+"""Benchmark the executors on one evaluation: serial, a local pool of 2 processes, a Dask
+LocalCluster of 2 workers as ``--cluster local:2`` starts it and one with Dask's own worker
+defaults (``executors.LOCAL_WORKER_CONFIG`` not applied), in one run; throughput (trials/s) and
+its ratio to serial, the cluster's start-up and teardown, and the SHA-256 of each executor's
+trials.csv (equal: same rows).
 
 The evaluation's scene jobs are run in chunks of ``--chunk`` scenes, every chunk by every
 executor, the order rotating from chunk to chunk: on a shared (virtual) machine whose speed drifts
@@ -65,16 +67,22 @@ def main() -> None:
         for k in range(args.scenes)
     ]
     chunks = [jobs[i : i + args.chunk] for i in range(0, len(jobs), args.chunk)]
-    names = ["serial", f"pool_x{args.workers}", f"dask_x{args.workers}"]
+    w = args.workers
+    names = ["serial", f"pool_x{w}", f"dask_x{w}", f"dask_x{w}_dask_defaults"]
     wall = dict.fromkeys(names, 0.0)
+    local = ClusterSpec(n_local=w)
     try:
         t0 = time.perf_counter()
-        with dask_executor(ClusterSpec(n_local=args.workers)) as dask:
+        with dask_executor(local) as dask:
             startup = time.perf_counter() - t0
-            executors = {names[0]: SerialExecutor(), names[1]: PoolExecutor(args.workers), names[2]: dask}
-            for c, chunk in enumerate(chunks):
-                for name in names[c % 3 :] + names[: c % 3]:  # rotate who goes first
-                    wall[name] += _chunk(executors[name], chunk, root / f"{name}.csv")
+            with dask_executor(local, local_config={}) as dask_defaults:
+                executors = dict(
+                    zip(names, (SerialExecutor(), PoolExecutor(w), dask, dask_defaults), strict=True)
+                )
+                for c, chunk in enumerate(chunks):
+                    k = c % len(names)
+                    for name in names[k:] + names[:k]:  # rotate who goes first
+                        wall[name] += _chunk(executors[name], chunk, root / f"{name}.csv")
             t1 = time.perf_counter()
         teardown = time.perf_counter() - t1
         runs: dict[str, dict[str, Any]] = {}

@@ -406,13 +406,23 @@ def spatial_text(r: dict) -> str:
     )
 
 
+WAYS = {3: "three", 4: "four"}
+
+
+def _executor_label(name: str) -> str:
+    """``dask_x2_dask_defaults`` -> "dask x2, Dask's worker defaults" (with a multiplication sign)."""
+    label = name.removesuffix("_dask_defaults").replace("_x", " ×")
+    return label + (", Dask's worker defaults" if name.endswith("_dask_defaults") else "")
+
+
 def executors_text(b: dict, where: str) -> str:
     """The executor benchmark's table (tools/bench_executors.py)."""
     split = "held-out test" if b["split"] == "test" else "development"
     lines = [
         f"One evaluation (`tools/bench_executors.py --split {b['split']} --scenes {b['scenes']}`: "
         f"{b['trials']} trials on {b['scenes']} {split} scenes, every mode, the three operator models), "
-        f"run three ways in one process, in {b.get('chunks', 1)} chunks of scenes that every executor "
+        f"run {WAYS.get(len(b['runs']), len(b['runs']))} ways in one process, "
+        f"in {b.get('chunks', 1)} chunks of scenes that every executor "
         f"runs in turn (the order rotating); {versions_line(b['versions'])}, distributed "
         f"{b['versions'].get('distributed')}; {where}.",
         "",
@@ -421,7 +431,7 @@ def executors_text(b: dict, where: str) -> str:
     ]
     for name, r in b["runs"].items():
         lines.append(
-            f"| {name.replace('_x', ' ×')} | {r['wall_s']:.0f} s | {r['trials_per_s']:.2f} | "
+            f"| {_executor_label(name)} | {r['wall_s']:.0f} s | {r['trials_per_s']:.2f} | "
             f"{r['throughput_vs_serial']:.2f}× | `{r['sha256'][:16]}…` |"
         )
     dask = next(r for k, r in b["runs"].items() if k.startswith("dask"))

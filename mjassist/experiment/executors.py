@@ -14,7 +14,7 @@ import functools
 import logging
 import os
 import uuid
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
@@ -34,7 +34,7 @@ SINGLE_THREADED_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL
 # The nanny's MALLOC_TRIM_THRESHOLD_=65536 also freezes glibc's mmap threshold at 128 kB, so
 # numpy's many larger temporaries are mapped, zeroed and unmapped on every allocation; the
 # statistical profiler samples the task thread's stack every 10 ms for a dashboard a local cluster
-# does not have. Together they cost these trials about 15 % here (docs/cluster.md).
+# does not have. Together they cost these trials about a sixth of their throughput (docs/cluster.md).
 LOCAL_WORKER_CONFIG = {
     "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
     "distributed.worker.profile.enabled": False,
@@ -283,10 +283,13 @@ def _import_distributed() -> Any:
 
 
 @contextlib.contextmanager
-def dask_executor(spec: ClusterSpec, tls: TlsFiles = TlsFiles()) -> Iterator[DaskExecutor]:
-    """A DaskExecutor on ``spec``; a local cluster is started here and closed on exit, a remote
-    one is only connected to (its workers stay up). Workers whose result-moving versions differ
-    from this process's are named in a warning: each row records its worker's."""
+def dask_executor(
+    spec: ClusterSpec, tls: TlsFiles = TlsFiles(), *, local_config: Mapping[str, Any] = LOCAL_WORKER_CONFIG
+) -> Iterator[DaskExecutor]:
+    """A DaskExecutor on ``spec``; a local cluster is started here, with the Dask configuration
+    ``local_config`` for its workers (``{}``: Dask's defaults), and closed on exit; a remote one
+    is only connected to (its workers stay up). Workers whose result-moving versions differ from
+    this process's are named in a warning: each row records its worker's."""
     distributed = _import_distributed()
     if tls.given and not spec.tls:
         raise InvalidArgumentError(
@@ -301,7 +304,7 @@ def dask_executor(spec: ClusterSpec, tls: TlsFiles = TlsFiles()) -> Iterator[Das
             # process starts later inherits them.
             environ_before = dict(os.environ)
             stack.callback(_restore_environ, environ_before)
-            with dask.config.set(LOCAL_WORKER_CONFIG):  # each nanny keeps a copy, for restarts
+            with dask.config.set(dict(local_config)):  # each nanny keeps a copy, for restarts
                 cluster = distributed.LocalCluster(
                     n_workers=spec.n_local,
                     threads_per_worker=1,
@@ -372,7 +375,7 @@ def _check_workers(client: Any) -> None:
     if slowed:
         log.info(
             "%d of %d workers run with Dask's MALLOC_TRIM_THRESHOLD_ or its profiler, which slow "
-            "these trials by about 15 %%: docs/cluster.md, 'Worker settings', says how to turn them off",
+            "these trials by about a sixth: docs/cluster.md, 'Worker settings', says how to turn them off",
             len(slowed),
             len(theirs),
         )
