@@ -149,6 +149,25 @@ def test_samples_follow_the_kernel():
     np.testing.assert_allclose(np.diag(cov), np.full(3, cov.trace() / 3), rtol=0.06)
 
 
+def test_kernel_probabilities_choose_the_kernels_and_nothing_else():
+    """A proposal's kernel probabilities replace the weights in the choice of kernel only: the
+    draws come from each kernel's own law, the density's weights are left as they were."""
+    q = np.array([1.0, 0.0, 0.0, 0.0])
+    centres = np.array([[0.0, 0.0, 0.0, *q], [0.5, 0.0, 0.0, *q]])  # 100 sigma apart
+    kde = SpatialPoseKDE(centres, [0.9, 0.1], sigma_p_m=0.005)
+    n = 20_000
+    s = kde.sample(np.random.default_rng(10), n, kernel_probabilities=np.array([1.0, 3.0]))
+    second = s.poses[:, 0] > 0.25
+    assert abs(second.mean() - 0.75) < 4 * np.sqrt(0.75 * 0.25 / n)
+    np.testing.assert_allclose(s.poses[second, 0].mean(), 0.5, atol=4 * 0.005 / np.sqrt(second.sum()))
+    np.testing.assert_allclose(kde.weights, [0.9, 0.1])
+    by_weight = kde.sample(np.random.default_rng(10), n).poses[:, 0] > 0.25
+    assert abs(by_weight.mean() - 0.1) < 4 * np.sqrt(0.1 * 0.9 / n)
+    for bad in (np.array([1.0, -1.0]), np.array([0.0, 0.0]), np.ones(3), np.array([np.nan, 1.0])):
+        with pytest.raises(InvalidArgumentError, match="kernel_probabilities"):
+            kde.sample(np.random.default_rng(0), 5, kernel_probabilities=bad)
+
+
 def test_same_seed_same_samples():
     rng = np.random.default_rng(7)
     kde = SpatialPoseKDE(np.c_[rng.normal(0, 0.01, (5, 3)), random_quats(rng, 5)], np.ones(5))

@@ -73,6 +73,34 @@ def test_curvature_mismatch_weighs_features_down():
     assert near_face.mean() > 0.99
 
 
+def test_the_defensive_mixture_also_reaches_surfaces_unlike_the_contacts():
+    """With uniform_fraction f, kernel k is drawn with probability (1 - f) w_k + f / n: the
+    corner, whose kernels weigh ~0, gets f times its share of the kernels; scores are unchanged."""
+    rng = np.random.default_rng(2)
+    z = np.array([[0.0, 0.0, 0.004, 1.0, 0.0, 0.0, 0.0]])
+    pad = Contacts(z, np.array([[0.0, 0.0]]), np.array([1.0]))
+    frames = _frames(rng, 2)
+    frames[1, :3] = frames[0, :3] + [0.2, 0.0, 0.0]  # far apart: a draw's kernel is plain
+    features = features_of(frames, np.array([[0.0, 0.0], [200.0, 150.0]]))
+    density = SpatialQueryDensity.build(pad, features, np.random.default_rng(3), n_kernels=400, sigma_r=20.0)
+    at_corner = se3.compose(frames[1:], z)[0, :3]
+    corner_share = float(np.mean(np.linalg.norm(density.kde.centres[:, :3] - at_corner, axis=1) < 1e-9))
+    assert 0.4 < corner_share < 0.6  # features are picked uniformly
+    n = 20_000
+    for f in (0.0, 0.5, 1.0):
+        s = density.sample(np.random.default_rng(4), n, uniform_fraction=f)
+        near_corner = np.mean(np.linalg.norm(s[:, :3] - at_corner, axis=1) < 0.05)
+        want = f * corner_share
+        assert abs(near_corner - want) < 4 * np.sqrt(max(want * (1 - want), 1e-4) / n) + 1e-3
+    probe = se3.compose(frames, z)
+    before = density.log_density(probe)
+    density.sample(np.random.default_rng(5), 10, uniform_fraction=1.0)
+    np.testing.assert_array_equal(density.log_density(probe), before)
+    for bad in (-0.1, 1.5, float("nan"), True, "half"):
+        with pytest.raises(InvalidArgumentError, match=r"uniform_fraction must be a number in \[0, 1\]"):
+            density.sample(np.random.default_rng(0), 5, uniform_fraction=bad)  # type: ignore[arg-type]
+
+
 def test_bad_inputs():
     pad = Contacts(np.zeros((1, 7)), np.zeros((1, 2)), np.ones(1))
     features = features_of(_frames(np.random.default_rng(5), 3), np.zeros((3, 2)))

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import re
 from pathlib import Path
 
 import mujoco
@@ -478,3 +479,36 @@ def test_bad_scene_or_grasps_raise(walled: SpatialScene) -> None:
     other = dataclasses.replace(walled.hand, max_speed_mps=0.3)
     with pytest.raises(InvalidArgumentError, match=r"grasps\[0\] is a grasp of another hand"):
         plan_spatial_trajectories(walled, [dataclasses.replace(c, hand=other)])
+
+
+class _RidgeChecker:
+    """A stand-in collision checker whose penetration is a ridge across the path: 1.2 mm deep at
+    x = 7.5 mm, 0.1 mm shallower per mm on either side (so 0.95 mm, within the 1 mm tolerance,
+    at the checks at 5 and 10 mm)."""
+
+    tolerance_m = 1e-3
+
+    def penetrations_m(self, poses: np.ndarray, apertures_m: np.ndarray) -> np.ndarray:
+        return np.maximum(1.2e-3 - 0.1 * np.abs(poses[:, 0] - 7.5e-3), 0.0)
+
+
+def test_a_hand_that_grazes_at_a_check_is_checked_finely_beside_it(
+    clutter: tuple[SpatialScene, SpatialGraspSet],
+) -> None:
+    from mjassist.assistance.spatial_trajectory import _Planner
+
+    scene, _ = clutter
+    planner = _Planner(scene, np.array([0.0, 0.0, 0.3, *IDENTITY]), 0.05, STEP_M, DEFAULT_PREGRASP_M)
+    planner.checker = _RidgeChecker()  # type: ignore[assignment]
+    path = np.array([[0.0, 0.0, 0.3, *IDENTITY], [0.01, 0.0, 0.3, *IDENTITY]])  # 10 mm along x
+    apertures = np.full(2, 0.05)
+    coarse = planner.checker.penetrations_m(np.array([[0.0], [0.005], [0.01]]), apertures)
+    assert np.all(coarse <= 1e-3) and coarse.max() > 0.5e-3  # every 5-mm check passes, grazing
+    hit = planner.first_hit(path, apertures, 0, 1)
+    # the first fine check past the tolerance: 6 mm along, 1.05 mm deep
+    assert hit is not None and re.fullmatch(
+        r"waypoint 0\.6 at \(0\.006, 0\.000, 0\.300, .*\): .* 1\.\d mm", hit
+    )
+    away = path.copy()
+    away[:, 0] += 0.05  # the same motion 5 cm further on never touches the ridge
+    assert planner.first_hit(away, apertures, 0, 1) is None

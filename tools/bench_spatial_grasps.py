@@ -29,7 +29,10 @@ import numpy as np  # noqa: E402
 
 from mjassist.grasping.spatial_antipodal import SpatialGraspSet, spatial_antipodal_grasps  # noqa: E402
 from mjassist.grasping.spatial_contact_model import SpatialContactModel  # noqa: E402
-from mjassist.grasping.spatial_generate import generate_spatial_grasps  # noqa: E402
+from mjassist.grasping.spatial_generate import (  # noqa: E402
+    DEFAULT_UNIFORM_FRACTION,
+    generate_spatial_grasps,
+)
 from mjassist.grasping.spatial_verify import verify_spatial_grasps  # noqa: E402
 from mjassist.perception.sense import spatial_point_cloud  # noqa: E402
 from mjassist.perception.surface3d import estimate_spatial_features  # noqa: E402
@@ -57,7 +60,7 @@ def measure(scene: SpatialScene, grasps: SpatialGraspSet, graspable: frozenset[i
 
 
 def one_scene(job: tuple[int, int]) -> dict[str, object]:
-    seed, n_objects = job
+    seed, n_objects, uniform_fraction = job
     scene = SpatialScene.generate(seed, n_objects)
     data = scene.new_data()
     t0 = time.perf_counter()
@@ -67,7 +70,7 @@ def one_scene(job: tuple[int, int]) -> dict[str, object]:
     features = estimate_spatial_features(cloud)
     graspable = graspable_objects(scene)
     model = SpatialContactModel.from_demo("pinch")
-    kde = generate_spatial_grasps(scene, features, model, cloud, seed=seed)
+    kde = generate_spatial_grasps(scene, features, model, cloud, seed=seed, uniform_fraction=uniform_fraction)
     anti = spatial_antipodal_grasps(scene, features, cloud, seed=seed)
     return {
         "seed": seed,
@@ -83,8 +86,14 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--objects", type=int, default=10)
     parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument(
+        "--uniform-fraction",
+        type=float,
+        default=DEFAULT_UNIFORM_FRACTION,
+        help=f"of the KDE's draws from its kernels chosen uniformly (default {DEFAULT_UNIFORM_FRACTION})",
+    )
     args = parser.parse_args()
-    jobs = [(seed, args.objects) for seed in range(args.seeds)]
+    jobs = [(seed, args.objects, args.uniform_fraction) for seed in range(args.seeds)]
     if args.workers > 1:
         with multiprocessing.get_context("fork").Pool(args.workers) as pool:
             scenes = pool.map(one_scene, jobs)
@@ -107,6 +116,7 @@ def main() -> None:
                 "seeds": f"development 0-{args.seeds - 1}",
                 "objects": args.objects,
                 "workers": args.workers,
+                "uniform_fraction": args.uniform_fraction,
                 "graspable_objects_per_scene": float(np.mean(graspable)),
                 "mj_step_ms_median": float(np.median([s["mj_step_ms"] for s in scenes])),  # type: ignore[misc]
                 "summary": summary,

@@ -18,9 +18,10 @@ boxes at the settled state, or the table top) within the hand's reach of the tra
 horizontal plane, and is never below the pre-grasp pose; the free-floating gripper has no upper
 limit on z, so the collision check alone decides whether it suffices. Poses are checked with
 ``SpatialCollisionChecker`` so that no gripper point moves more than ``CHECK_STEP_M`` between two
-checks. A colliding start rejects every candidate, a colliding approach leg (the same in every
-schedule) rejects its candidate at once, and the others are rejected with each schedule's first
-collision. The gripper's dimensions and aperture range are the scene's (``scene.hand``).
+checks, and a fifth of that beside a pose that grazes the scene (within the tolerance). A colliding
+start rejects every candidate, a colliding approach leg (the same in every schedule) rejects its
+candidate at once, and the others are rejected with each schedule's first collision. The gripper's
+dimensions and aperture range are the scene's (``scene.hand``).
 """
 
 from __future__ import annotations
@@ -59,6 +60,8 @@ from mjassist.scene.spatial_scene import SpatialScene
 
 log = logging.getLogger(__name__)
 
+GRAZE_FRACTION = 0.5  # a checked pose deeper than this share of the tolerance grazes the scene
+GRAZE_REFINE = 5  # the motion beside a grazing pose is checked again at a fifth of the step (1 mm)
 UNIT_TOLERANCE = 1e-6  # a start quaternion's norm may differ from 1 by this (as a candidate's may)
 TURN_SAMPLES = 17  # orientations along the turn at which DOGLEG measures the hand's depth
 
@@ -195,14 +198,43 @@ class _Planner:
         checked = np.vstack([np.column_stack([p[seg, :3] + frac[:, None] * dpos[seg], quat]), p[-1:]])
         ap = np.append(a[seg] + frac * da[seg], a[-1])
         depth = self.checker.penetrations_m(checked, ap)
+        # Where the path is the waypoint index (fractional) of each checked pose.
+        where = np.append(seg + frac, len(p) - 1) + lo
+        checked, ap, depth, where = self._refine_grazes(checked, ap, depth, where)
         bad = np.flatnonzero(depth > self.checker.tolerance_m)
         if not len(bad):
             return None
-        j = int(bad[0])
-        where = (seg[j] + frac[j] if j < len(seg) else len(p) - 1) + lo
+        j = int(bad[np.argmin(where[bad])])
         at = ", ".join(f"{v:.3f}" for v in checked[j])
         hit = self._what_hit(checked[j], float(ap[j]))
-        return f"waypoint {where:.4g} at ({at}): {hit} {depth[j] * 1e3:.1f} mm"
+        return f"waypoint {where[j]:.4g} at ({at}): {hit} {depth[j] * 1e3:.1f} mm"
+
+    def _refine_grazes(
+        self, poses: FloatArray, apertures: FloatArray, depth: FloatArray, where: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """The checked path (n, 7), (n,), (n,) m, (n,) with the motion on either side of every
+        pose that grazes the scene (deeper than ``GRAZE_FRACTION`` of the tolerance, not past
+        it) checked again at ``1 / GRAZE_REFINE`` of the step: a hand that touches an object at
+        one check can go deeper before the next."""
+        tol = self.checker.tolerance_m
+        graze = np.flatnonzero((depth > GRAZE_FRACTION * tol) & (depth <= tol))
+        start = np.unique(np.concatenate([graze - 1, graze]))
+        start = start[(start >= 0) & (start < len(poses) - 1)]
+        if not len(start):
+            return poses, apertures, depth, where
+        t = np.tile(np.arange(1, GRAZE_REFINE) / GRAZE_REFINE, len(start))
+        i = np.repeat(start, GRAZE_REFINE - 1)
+        xyz = poses[i, :3] + t[:, None] * (poses[i + 1, :3] - poses[i, :3])
+        quat = se3.slerp(poses[i, 3:], poses[i + 1, 3:], t)
+        fine = np.column_stack([xyz, quat])
+        fine_a = apertures[i] + t * (apertures[i + 1] - apertures[i])
+        fine_depth = self.checker.penetrations_m(fine, fine_a)
+        return (
+            np.vstack([poses, fine]),
+            np.concatenate([apertures, fine_a]),
+            np.concatenate([depth, fine_depth]),
+            np.concatenate([where, where[i] + t * (where[i + 1] - where[i])]),
+        )
 
     def _what_hit(self, pose: FloatArray, aperture_m: float) -> str:
         """'<gripper geom> into <object or geom>' of the deepest contact (one extra MuJoCo call)."""

@@ -44,6 +44,7 @@ from mjassist.perception.surface3d import SpatialFeatures
 from mjassist.scene.spatial_scene import SpatialScene
 
 DEFAULT_SAMPLES = 3000  # left-pad poses drawn per scene
+DEFAULT_UNIFORM_FRACTION = 1.0  # of the draws from the query density's kernels chosen uniformly
 DEFAULT_MAX_CANDIDATES = 40
 
 
@@ -58,6 +59,7 @@ def kde_proposals(
     n_kernels: int = DEFAULT_KERNELS,
     max_tilt_rad: float = DEFAULT_MAX_TILT_RAD,
     friction: float = DEFAULT_FRICTION,
+    uniform_fraction: float = DEFAULT_UNIFORM_FRACTION,
     counts: dict[str, int] | None = None,
 ) -> SpatialProposals:
     """Raw KDE grasps (see the module docstring), unsorted; ``counts`` gets each filter's
@@ -65,7 +67,7 @@ def kde_proposals(
     counts = {} if counts is None else counts
     left_q = SpatialQueryDensity.build(model.pads[0], features, rng, n_kernels=n_kernels)
     right_q = SpatialQueryDensity.build(model.pads[1], features, rng, n_kernels=n_kernels)
-    drawn = left_q.sample(rng, n_samples)
+    drawn = left_q.sample(rng, n_samples, uniform_fraction=uniform_fraction)
     counts["sampled"] = n_samples
     R = se3.rotation_matrix(drawn)
     x = R[:, :, 0]
@@ -136,6 +138,7 @@ def generate_spatial_grasps(
     max_candidates: int = DEFAULT_MAX_CANDIDATES,
     max_tilt_rad: float = DEFAULT_MAX_TILT_RAD,
     friction: float = DEFAULT_FRICTION,
+    uniform_fraction: float = DEFAULT_UNIFORM_FRACTION,
     collision: bool = True,
 ) -> SpatialGraspSet:
     """Ranked KDE candidates (best first) on ``scene`` from its sensed ``features`` and
@@ -163,6 +166,7 @@ def generate_spatial_grasps(
         n_kernels=n_kernels,
         max_tilt_rad=max_tilt_rad,
         friction=friction,
+        uniform_fraction=uniform_fraction,
         counts=counts,
     )
     candidates, selection = select_spatial(

@@ -243,8 +243,12 @@ class SpatialPoseKDE:
         (and per (1/m)^2 with curvature)."""
         return np.exp(self.log_density(poses, curvature, method=method))
 
-    def sample(self, rng: np.random.Generator, n: int) -> SpatialSamples:
-        """n samples (0 <= n <= ``MAX_SAMPLES``): kernels by weight, positions and curvatures from
+    def sample(
+        self, rng: np.random.Generator, n: int, *, kernel_probabilities: FloatArray | None = None
+    ) -> SpatialSamples:
+        """n samples (0 <= n <= ``MAX_SAMPLES``): kernels by weight (or by
+        ``kernel_probabilities``, (len,) >= 0, normalised here: a proposal for importance
+        sampling, not this density), positions and curvatures from
         ``rng.normal``, rotations from scipy's von Mises-Fisher on S^3 about the identity,
         turned onto each centre (q = mu o x, exact: left multiplication is an isometry of S^3)
         and kept with probability 1 / (1 + exp(-2 kappa |x_w|)), which turns the vMF's
@@ -256,7 +260,13 @@ class SpatialPoseKDE:
             raise InvalidTypeError(f"n must be an int; got {type(n).__name__}")
         if not 0 <= n <= MAX_SAMPLES:
             raise InvalidArgumentError(f"n must be in [0, MAX_SAMPLES = {MAX_SAMPLES}]; got {brief(n)}")
-        k = rng.choice(len(self), size=n, p=self.weights)
+        p = self.weights
+        if kernel_probabilities is not None:
+            try:
+                p = _weights(kernel_probabilities, len(self))
+            except (InvalidArgumentError, InvalidTypeError) as err:
+                raise type(err)(f"kernel_probabilities: {err}") from None
+        k = rng.choice(len(self), size=n, p=p)
         xyz = rng.normal(self.centres[k, :3], self.sigma_p_m).reshape(n, 3)
         rot = self._rotations_about_identity(rng, n)
         quats = se3.quat_multiply(self.centres[k, 3:], rot).reshape(n, 4)

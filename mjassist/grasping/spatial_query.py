@@ -137,6 +137,15 @@ class SpatialQueryDensity:
         """(m,) log M^Li at pad poses (m, 7); -inf beyond every kernel's cut-off."""
         return self.kde.log_density(pad_poses)
 
-    def sample(self, rng: np.random.Generator, n: int) -> FloatArray:
-        """(n, 7) pad poses drawn from M^Li."""
-        return self.kde.sample(rng, n).poses
+    def sample(self, rng: np.random.Generator, n: int, *, uniform_fraction: float = 0.0) -> FloatArray:
+        """(n, 7) pad poses drawn from M^Li, or with ``uniform_fraction`` in [0, 1] from the
+        defensive mixture (1 - f) M^Li + f U: U is M^Li's kernels with equal weights, so the
+        draws also reach surfaces that resemble the contacts less (the kernels' scene features
+        are spread uniformly over the sensed surface). Scores stay M^Li's."""
+        f = uniform_fraction
+        if isinstance(f, bool | np.bool_) or not isinstance(f, numbers.Real) or not 0.0 <= f <= 1.0:
+            raise InvalidArgumentError(f"uniform_fraction must be a number in [0, 1]; got {brief(f)}")
+        if f == 0.0:
+            return self.kde.sample(rng, n).poses
+        p = (1.0 - f) * self.kde.weights + f / len(self.kde)
+        return self.kde.sample(rng, n, kernel_probabilities=p).poses
