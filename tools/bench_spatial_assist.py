@@ -4,7 +4,8 @@ A synthetic bank of --candidates straight SE(3) reaches of --waypoints waypoints
 grasp positions over the table, random tilted orientations slerped from the start's); a user
 moving along one of them. Prints one JSON object: medians in microseconds per mode and their
 ratio to mj_step of ``SpatialScene.generate(0, 10)`` (development seed 0), with the clearance
-guard on that scene's sensed points (``step_us``) and without it. Runs on one core.
+guard on that scene's sensed points (``step_us``) and without it; mj_step is measured again just
+before each mode's steps and each ratio is to that measurement. Runs on one core.
 
     python tools/bench_spatial_assist.py --candidates 100 --waypoints 200
 """
@@ -19,6 +20,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import argparse  # noqa: E402
 import json  # noqa: E402
 import time  # noqa: E402
+from collections.abc import Callable  # noqa: E402
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
@@ -81,32 +83,48 @@ def main() -> None:
     features = sense_spatial(scene)
     guard = ClearanceGuard(features.points, HandBoxes(scene.model, scene.gripper))
     data = scene.new_data()
-    step_us = median_us(lambda: mujoco.mj_step(scene.model, data), 2000)
+
+    # This virtual machine's speed drifts within a minute: the reference is measured again just
+    # before every mode's steps, and each ratio is to that measurement.
+    def reference_us() -> float:
+        return median_us(lambda: mujoco.mj_step(scene.model, data), 1000)
+
+    with_guard, refs = _steps(bank, guard, args, reference_us)
+    without, refs_without = _steps(bank, None, args, reference_us)
+    every_ref = [*refs.values(), *refs_without.values()]
     result: dict[str, object] = {
         "world": "spatial",
         "candidates": args.candidates,
         "waypoints": args.waypoints,
         "scene": "SpatialScene.generate(0, 10), development seed",
         "sensed_points": len(features.points),
-        "mj_step_us": step_us,
+        "mj_step_us": float(np.median(every_ref)),
+        "mj_step_us_range": [min(every_ref), max(every_ref)],
+        "step_us": with_guard,
+        "step_us_without_clearance": without,
+        "step_in_mj_steps": {k: v / refs[k] for k, v in with_guard.items()},
+        "step_in_mj_steps_without_clearance": {k: v / refs_without[k] for k, v in without.items()},
+        "versions": versions(),
     }
-    result["step_us"] = _steps(bank, guard, args)
-    result["step_us_without_clearance"] = _steps(bank, None, args)
-    result["step_in_mj_steps"] = {k: v / step_us for k, v in result["step_us"].items()}  # type: ignore[attr-defined]
-    result["versions"] = versions()
     print(json.dumps(result, indent=2))
 
 
 def _steps(
-    bank: SpatialTrajectoryBank, guard: ClearanceGuard | None, args: argparse.Namespace
-) -> dict[str, float]:
-    """Median step time (us) per mode, a user moving along trajectory 0 and back to its start."""
+    bank: SpatialTrajectoryBank,
+    guard: ClearanceGuard | None,
+    args: argparse.Namespace,
+    reference_us: Callable[[], float],
+) -> tuple[dict[str, float], dict[str, float]]:
+    """Median step time (us) per mode, a user moving along trajectory 0 and back to its start,
+    and the mj_step (us) measured just before each mode's steps."""
     steps: dict[str, float] = {}
+    refs: dict[str, float] = {}
     for mode in Mode:
         assistant = SpatialAssistant(bank, mode, clearance=guard)
         k = 0
         pose = bank.poses[k, 0].copy()
         assistant.reset(pose, 0.06)
+        refs[mode.value] = reference_us()
         times = []
         for i in range(args.steps):
             user = bank.velocities[k, min(i % (args.waypoints - 1), args.waypoints - 2)]
@@ -118,7 +136,7 @@ def _steps(
                 pose = bank.poses[k, 0].copy()
                 assistant.reset(pose, 0.06)
         steps[mode.value] = 1e6 * float(np.median(times))
-    return steps
+    return steps, refs
 
 
 if __name__ == "__main__":

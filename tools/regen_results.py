@@ -11,6 +11,7 @@ Runs, each in a scratch folder so the printed paths read as a user's would:
 - with ``--spatial-evaluation SCENES``, the spatial world's evaluation (every mode and operator,
   SCENES held-out scenes, 2 workers) and ``tools/bench_spatial_assist.py``: docs/spatial.md
   (``--spatial-only`` runs nothing planar and keeps its figures from docs/results.json);
+  ``--spatial-assist`` re-runs that benchmark alone, keeping the evaluation;
 - with ``--arm-from DIR``, the Jaco arm's figures of docs/arm.md, read from the outputs of the
   commands listed there (run into DIR: hours on 2 cores, so they are not run from here);
 - with ``--executors``, ``tools/bench_executors.py`` on the default evaluation's first 30
@@ -341,10 +342,19 @@ def spatial_assist_text(b: dict, v: dict, where: str) -> str:
         f"| mj_step (the reference) | {b['mj_step_us']:.0f} | 1 | | |",
     ]
     bare = b.get("step_us_without_clearance", {})
+    bare_ratio = b.get("step_in_mj_steps_without_clearance", {})
     for mode, us in b["step_us"].items():
         other = bare.get(mode)
-        tail = f"{other:.0f} | {other / b['mj_step_us']:.2f}" if other is not None else " | "
+        ratio = bare_ratio.get(mode, other / b["mj_step_us"] if other is not None else None)
+        tail = f"{other:.0f} | {ratio:.2f}" if other is not None else " | "
         lines.append(f"| {mode} | {us:.0f} | {b['step_in_mj_steps'][mode]:.2f} | {tail} |")
+    if "mj_step_us_range" in b:
+        lo, hi = b["mj_step_us_range"]
+        lines += [
+            "",
+            f"mj_step was measured again just before each mode's steps ({lo:.0f}–{hi:.0f} µs; the "
+            "table gives the median), and each ratio is to the measurement beside it.",
+        ]
     return "\n".join(lines)
 
 
@@ -528,6 +538,11 @@ def main() -> int:
         help="also the spatial world's evaluation on SCENES held-out scenes and its assist benchmark",
     )
     parser.add_argument(
+        "--spatial-assist",
+        action="store_true",
+        help="also tools/bench_spatial_assist.py alone (kept with the spatial evaluation's figures)",
+    )
+    parser.add_argument(
         "--spatial-only",
         action="store_true",
         help="run only the spatial parts asked for; keep every planar figure from docs/results.json",
@@ -581,6 +596,11 @@ def main() -> int:
                 "versions": results["versions"],
                 "machine": results["machine"],
             }
+        if args.spatial_assist and not args.spatial_evaluation:
+            previous = json.loads((ROOT / "docs" / "results.json").read_text())
+            results["spatial_evaluation"] = previous["spatial_evaluation"] | {
+                "assist": bench("bench_spatial_assist.py", cwd=cwd)
+            }
         if args.evaluation:
             t0 = time.perf_counter()
             mjassist("evaluate", "--workers", "2", cwd=cwd)
@@ -612,7 +632,7 @@ def main() -> int:
             ("lines", args.spatial_only),
             ("study", args.spatial_only),
             ("bench", args.skip_bench or args.spatial_only),
-            ("spatial_evaluation", not args.spatial_evaluation),
+            ("spatial_evaluation", not (args.spatial_evaluation or args.spatial_assist)),
             ("evaluation", not args.evaluation),
             ("executors", not args.executors),
             ("spatial", not args.spatial),
