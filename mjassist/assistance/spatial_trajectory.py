@@ -35,7 +35,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
 
-from mjassist.arrays import FloatArray, IntArray
+from mjassist.arrays import BoolArray, FloatArray, IntArray
 from mjassist.assistance.trajectory import (
     CHECK_STEP_M,
     CONTROL_DT_S,
@@ -119,6 +119,18 @@ class SpatialTrajectoryBank:
         return cls(z((0, 1, 7)), z((0, 1, 3)), z((0, 1)), z(0, np.int64), dt_s, z(0, np.int64), (), (), hand)
 
 
+def _between(
+    poses: FloatArray, apertures: FloatArray, i: IntArray, t: FloatArray, *, turning: BoolArray
+) -> tuple[FloatArray, FloatArray]:
+    """Poses (len(i), 7) and apertures (len(i),) a fraction ``t`` of the way from ``poses[i]`` to
+    ``poses[i + 1]``: positions and apertures linear, orientations slerped where ``turning``
+    (elsewhere kept: the slerp is the costlier part)."""
+    quat = poses[i, 3:]  # a copy
+    quat[turning] = se3.slerp(poses[i[turning], 3:], poses[i[turning] + 1, 3:], t[turning])
+    xyz = poses[i, :3] + t[:, None] * (poses[i + 1, :3] - poses[i, :3])
+    return np.column_stack([xyz, quat]), apertures[i] + t * (apertures[i + 1] - apertures[i])
+
+
 class _Planner:
     """Builds and checks the schedules of one ``plan_spatial_trajectories`` call."""
 
@@ -192,11 +204,8 @@ class _Planner:
         k = np.maximum(np.ceil(move / CHECK_STEP_M), 1).astype(np.int64)
         seg = np.repeat(np.arange(len(k)), k)
         frac = (np.arange(k.sum()) - np.repeat(np.cumsum(k) - k, k)) / np.repeat(k, k)
-        quat = p[seg, 3:]  # a copy; only the turning segments need the (costlier) slerp
-        turning = angle[seg] > 0.0
-        quat[turning] = se3.slerp(p[seg[turning], 3:], p[seg[turning] + 1, 3:], frac[turning])
-        checked = np.vstack([np.column_stack([p[seg, :3] + frac[:, None] * dpos[seg], quat]), p[-1:]])
-        ap = np.append(a[seg] + frac * da[seg], a[-1])
+        between, between_a = _between(p, a, seg, frac, turning=angle[seg] > 0.0)
+        checked, ap = np.vstack([between, p[-1:]]), np.append(between_a, a[-1])
         depth = self.checker.penetrations_m(checked, ap)
         # Where the path is the waypoint index (fractional) of each checked pose.
         where = np.append(seg + frac, len(p) - 1) + lo
@@ -224,10 +233,7 @@ class _Planner:
             return poses, apertures, depth, where
         t = np.tile(np.arange(1, GRAZE_REFINE) / GRAZE_REFINE, len(start))
         i = np.repeat(start, GRAZE_REFINE - 1)
-        xyz = poses[i, :3] + t[:, None] * (poses[i + 1, :3] - poses[i, :3])
-        quat = se3.slerp(poses[i, 3:], poses[i + 1, 3:], t)
-        fine = np.column_stack([xyz, quat])
-        fine_a = apertures[i] + t * (apertures[i + 1] - apertures[i])
+        fine, fine_a = _between(poses, apertures, i, t, turning=np.ones(len(i), bool))
         fine_depth = self.checker.penetrations_m(fine, fine_a)
         return (
             np.vstack([poses, fine]),

@@ -39,6 +39,8 @@ LOCAL_WORKER_CONFIG = {
     "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
     "distributed.worker.profile.enabled": False,
 }
+# How ``worker_settings`` reports a worker started with LOCAL_WORKER_CONFIG.
+_LEAN_SETTINGS = {"MALLOC_TRIM_THRESHOLD_": None, "profile": False}
 CONNECT_TIMEOUT_S = 10.0
 SCHEMES = ("tcp", "tls")
 INSTALL_HINT = "install it with: pip install 'mjassist[cluster]' (dask[distributed])"
@@ -371,17 +373,14 @@ def _check_workers(client: Any) -> None:
             log.warning("worker %s has %s (here: %s): its rows record it", address, found, mine)
     # Dask's nanny starts remote workers with single-threaded BLAS; make sure of it.
     client.run(single_threaded_blas)
-    slowed = sorted(a for a, s in client.run(worker_settings).items() if s != _LEAN_SETTINGS)
+    slowed = sum(s != _LEAN_SETTINGS for s in client.run(worker_settings).values())
     if slowed:
         log.info(
             "%d of %d workers run with Dask's MALLOC_TRIM_THRESHOLD_ or its profiler, which slow "
             "these trials by about a sixth: docs/cluster.md, 'Worker settings', says how to turn them off",
-            len(slowed),
+            slowed,
             len(theirs),
         )
-
-
-_LEAN_SETTINGS = {"MALLOC_TRIM_THRESHOLD_": None, "profile": False}
 
 
 def worker_settings() -> dict[str, Any]:
