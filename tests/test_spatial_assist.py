@@ -431,6 +431,47 @@ def test_hand_boxes_contain_exactly_the_points_mujoco_finds_inside_the_hand(hand
     assert got == expected and 20 < sum(expected) < 380
 
 
+def test_clearance_guard_counts_as_every_point_tested_and_its_sphere_holds_the_hand(hand_model):
+    """The guard's tree query loses no point: its count at random poses and apertures is that of
+    the box test on every sensed point; the hull sphere holds every box corner, grown by the
+    margin, at every aperture in range; and filtering is the same with a fresh guard each step
+    (no free-space cache) as with one guard throughout."""
+    from mjassist.assistance.spatial_clearance import ClearanceGuard, HandBoxes
+
+    scene = hand_model
+    boxes = HandBoxes(scene.model, scene.gripper)
+    rng = np.random.default_rng(3)
+    points = rng.uniform([-0.2, -0.2, 0.0], [0.2, 0.2, 0.15], size=(3000, 3))
+    margin = 0.004
+    guard = ClearanceGuard(points, boxes, margin_m=margin)
+    lo, hi = scene.gripper.aperture_range_m
+    counts = []
+    for _ in range(150):
+        position = rng.uniform([-0.15, -0.15, 0.0], [0.15, 0.15, 0.12])
+        quat = se3.quat_exp(rng.normal(scale=1.0, size=3))
+        aperture = float(rng.uniform(lo, hi))
+        local = (points - position) @ se3.rotation_matrix(np.concatenate([position, quat]))
+        expected = boxes.inside(local, aperture, margin)
+        assert guard.count(position, quat, aperture) == expected
+        counts.append(expected)
+    assert sum(c > 0 for c in counts) > 50  # the poses do reach into the points
+    signs = np.array(np.meshgrid(*[[-1.0, 1.0]] * 3)).reshape(3, -1).T
+    for aperture in np.linspace(lo, hi, 5):
+        centres = boxes.centre_m + np.outer(boxes.side * aperture / 2.0, [1.0, 0.0, 0.0])
+        corners = centres[:, None] + np.einsum(
+            "bij,bkj->bki", boxes.rotation, signs * (boxes.half_m[:, None] + margin)
+        )
+        reach = np.linalg.norm(corners.reshape(-1, 3) - boxes.hull_centre_m, axis=1)
+        assert reach.max() <= boxes.hull_radius_m + np.sqrt(3.0) * margin + 1e-12
+    p = _pose(np.array([-0.15, 0.0, 0.1]))
+    for _ in range(120):
+        v = np.array([0.1, 0.0, -0.02])
+        fresh = ClearanceGuard(points, boxes, margin_m=margin).filter(p, v, p[3:], 0.06, DT)
+        kept = guard.filter(p, v, p[3:], 0.06, DT)
+        assert np.array_equal(fresh, kept)
+        p[:3] += kept * DT
+
+
 def test_clearance_guard_goes_over_a_wall_and_never_holds_back_a_free_move(hand_model):
     from mjassist.assistance.spatial_clearance import ClearanceGuard, HandBoxes
 

@@ -33,7 +33,9 @@ DEFAULT_MARGIN_M = 0.004  # about the sensed features' spacing: a thin finger ca
 class HandBoxes:
     """The spatial gripper's colliding boxes in the TCP frame at any aperture: ``centre_m`` (b, 3)
     at aperture 0, ``side`` (b,) -1/0/+1 (left finger, hand, right finger: a finger's boxes move
-    by side * aperture / 2 along x), ``rotation`` (b, 3, 3) box to TCP frame, ``half_m`` (b, 3)."""
+    by side * aperture / 2 along x), ``rotation`` (b, 3, 3) box to TCP frame, ``half_m`` (b, 3);
+    a sphere in the TCP frame holding them all at every aperture in range, ``hull_centre_m`` (3,)
+    and ``hull_radius_m``."""
 
     def __init__(self, model: mujoco.MjModel, index: SpatialGripperIndex) -> None:
         data = mujoco.MjData(model)
@@ -59,7 +61,18 @@ class HandBoxes:
         self.rotation, self.half_m = np.array(rotations), np.array(halves)
         # Each box's half extent along the TCP axes (its rotated half sizes), for the quick reject.
         self._extent_m = np.einsum("bij,bj->bi", np.abs(self.rotation), self.half_m)
-        self.radius_m = float(np.max(np.linalg.norm(np.abs(self.centre_m) + self._extent_m, axis=1)))
+        # A sphere about every box at every aperture in the hand's range (a box's corners move
+        # linearly with the aperture, so the range's ends bound them): its centre is that of their
+        # bounding box, not the TCP, as the palm sits 6 cm up the fingers.
+        signs = np.array(np.meshgrid(*[[-1.0, 1.0]] * 3)).reshape(3, -1).T  # (8, 3)
+        corners = []
+        for aperture in index.aperture_range_m:
+            centres = self.centre_m + np.outer(self.side * aperture / 2.0, [1.0, 0.0, 0.0])
+            offsets = np.einsum("bij,bkj->bki", self.rotation, signs * self.half_m[:, None, :])  # (b, 8, 3)
+            corners.append((centres[:, None, :] + offsets).reshape(-1, 3))
+        every = np.concatenate(corners)
+        self.hull_centre_m = (every.min(axis=0) + every.max(axis=0)) / 2.0
+        self.hull_radius_m = float(np.max(np.linalg.norm(every - self.hull_centre_m, axis=1)))
 
     def inside(self, points_tcp: FloatArray, aperture_m: float, margin_m: float) -> int:
         """How many of ``points_tcp`` (n, 3), in the TCP frame, lie in any box grown by ``margin_m``
@@ -93,26 +106,27 @@ class ClearanceGuard:
         self.boxes = boxes
         self.tree = cKDTree(pts) if len(pts) else None
         self.points = pts
-        self._radius = boxes.radius_m + self.margin_m
-        # (4,) where the hand last was clear of every point, and by how much beyond ``_radius``
-        # the nearest was: until the hand has moved that far from there, nothing is within
-        # ``_radius`` of it (the triangle inequality), so a step needs no query. A cache only:
-        # the guard's answers are the same with it, whichever assistant asks.
+        # a box grown by the margin along its three axes reaches sqrt(3) margins further at a corner
+        self._radius = boxes.hull_radius_m + math.sqrt(3.0) * self.margin_m
+        self._hull = boxes.hull_centre_m
+        # (4,) where the hand's sphere was last clear of every point, and by how much beyond
+        # ``_radius`` the nearest was: until its centre has moved that far from there, nothing is
+        # within ``_radius`` of it (the triangle inequality), so a step needs no query. A cache
+        # only: the guard's answers are the same with it, whichever assistant asks.
         self._free_at: FloatArray | None = None
 
     def count(self, position: FloatArray, quat: FloatArray, aperture_m: float) -> int:
         """Sensed points inside the hand at TCP ``position`` (3,), orientation ``quat`` (4,)."""
         if self.tree is None:
             return 0
-        near = self.tree.query_ball_point(position, self._radius)
-        return self._count(self.points[near], position, quat, aperture_m) if near else 0
+        R = _matrix(quat)
+        near = self.tree.query_ball_point(position + R @ self._hull, self._radius)
+        return self.boxes.inside((self.points[near] - position) @ R, aperture_m, self.margin_m) if near else 0
 
-    def _count(self, points: FloatArray, position: FloatArray, quat: FloatArray, aperture_m: float) -> int:
-        """``count`` over ``points`` (k, 3), a superset of the sensed points near the hand."""
-        R = np.zeros(9)
-        mujoco.mju_quat2Mat(R, np.asarray(quat, dtype=np.float64))
-        local = (points - position) @ R.reshape(3, 3)  # world to TCP frame
-        return self.boxes.inside(local, aperture_m, self.margin_m)
+    def _count(self, points: FloatArray, position: FloatArray, R: FloatArray, aperture_m: float) -> int:
+        """``count`` over ``points`` (k, 3), a superset of the sensed points near the hand, with
+        the TCP's rotation matrix ``R`` (3, 3)."""
+        return self.boxes.inside((points - position) @ R, aperture_m, self.margin_m)
 
     def filter(
         self, pose: FloatArray, velocity: FloatArray, quat_next: FloatArray, aperture_m: float, dt_s: float
@@ -125,20 +139,24 @@ class ClearanceGuard:
         if speed == 0.0 or self.tree is None:
             return velocity
         p = pose[:3]
-        reach = speed * dt_s
+        R_now, R_next = _matrix(pose[3:]), _matrix(quat_next)
+        hull_now, hull_next = R_now @ self._hull, R_next @ self._hull
+        centre = p + hull_now
+        # Every pose this step may test (the step at ``quat_next``, at most ``speed`` fast) has its
+        # sphere's centre within ``reach`` of ``centre``.
+        reach = speed * dt_s + float(np.linalg.norm(hull_next - hull_now))
         free = self._free_at
-        if free is not None and float(np.linalg.norm(p - free[:3])) + reach < free[3] - 1e-9:
-            return velocity
-        nearest = float(self.tree.query(p)[0])
-        if nearest > self._radius + reach:
-            self._free_at = np.append(p, nearest - self._radius)
+        if free is not None and float(np.linalg.norm(centre - free[:3])) + reach < free[3] - 1e-9:
             return velocity
         self._free_at = None
-        # One query for every pose this step may test: they all lie within speed * dt of p.
-        near = self.tree.query_ball_point(p, self._radius + reach)
+        near = self.tree.query_ball_point(centre, self._radius + reach)
+        if not near:
+            nearest = float(self.tree.query(centre)[0])
+            self._free_at = np.append(centre, nearest - self._radius)
+            return velocity
         points = self.points[near]
-        now = self._count(points, p, pose[3:], aperture_m)
-        if self._count(points, p + velocity * dt_s, quat_next, aperture_m) <= now:
+        now = self._count(points, p, R_now, aperture_m)
+        if self._count(points, p + velocity * dt_s, R_next, aperture_m) <= now:
             return velocity
         horizontal = math.hypot(vx, vy)
         climb = math.sqrt(max(speed * speed - horizontal * horizontal * 0.5, 0.0))
@@ -147,6 +165,13 @@ class ClearanceGuard:
             np.array([0.0, 0.0, speed]),
         )
         for v in options:
-            if self._count(points, p + v * dt_s, quat_next, aperture_m) <= now:
+            if self._count(points, p + v * dt_s, R_next, aperture_m) <= now:
                 return v
         return np.zeros(3)
+
+
+def _matrix(quat: FloatArray) -> FloatArray:
+    """(3, 3) rotation matrix of the unit quaternion ``quat`` (4,) (MuJoCo's conversion)."""
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, np.asarray(quat, dtype=np.float64))
+    return R.reshape(3, 3)

@@ -128,8 +128,8 @@ class SpatialIntentEstimator(IntentEstimator):
         p = np.pad(bank.positions, ((0, 0), (pad, pad), (0, 0)), mode="edge")
         p[:, :pad] = math.inf
         v = np.pad(bank.velocities, ((0, 0), (pad, pad), (0, 0)), mode="edge")
-        self._pxyz = tuple(np.ascontiguousarray(p[..., i]).ravel() for i in range(3))
-        self._vxyz = tuple(np.ascontiguousarray(v[..., i]).ravel() for i in range(3))
+        self._p3 = np.ascontiguousarray(np.moveaxis(p, -1, 0).reshape(3, -1))  # (3, m (T + 2 pad))
+        self._v3 = np.ascontiguousarray(np.moveaxis(v, -1, 0).reshape(3, -1))
         self._q = np.ascontiguousarray(bank.quaternions).reshape(-1, 4)  # (m T, 4)
         self._base = self._rows * t
         start = self._rows * (t + 2 * pad) + pad  # flat index of each trajectory's waypoint 0
@@ -172,14 +172,13 @@ class SpatialIntentEstimator(IntentEstimator):
         dt = self.bank.dt_s
         x, y, z = pose[0], pose[1], pose[2]
         ux, uy, uz = user_velocity[0], user_velocity[1], user_velocity[2]
-        px, py, pz = self._pxyz
-        idx = self._window + self.phase[:, None]
-        dx = px[idx] - (x + ux * dt)
-        dy = py[idx] - (y + uy * dt)
-        dz = pz[idx] - (z + uz * dt)
-        d2 = dx * dx
-        d2 += dy * dy
-        d2 += dz * dz
+        phi = np.array([[[x + ux * dt]], [[y + uy * dt]], [[z + uz * dt]]])  # (3, 1, 1)
+        # (3, m, 2W + 1) waypoints about each phase minus the prediction: one gather for all axes
+        d = self._p3.take(self._window + self.phase[:, None], axis=1)
+        d -= phi
+        sq = d * d
+        d2 = sq[0] + sq[1]
+        d2 += sq[2]
         best = d2.argmin(axis=1)
         rows = self._rows
         dist2 = d2[rows, best]
@@ -188,13 +187,12 @@ class SpatialIntentEstimator(IntentEstimator):
         self.phase = phase
         # A user turns a corner a step early or late: the closest of the trajectory's velocities
         # at the phase and its two neighbours.
-        vx, vy, vz = self._vxyz
-        corner = self._corner + phase[:, None]
-        ex, ey, ez = vx[corner] - ux, vy[corner] - uy, vz[corner] - uz
-        vel2 = ex * ex
-        vel2 += ey * ey
-        vel2 += ez * ez
-        vel = np.minimum(np.minimum(vel2[:, 0], vel2[:, 1]), vel2[:, 2])
+        e = self._v3.take(self._corner + phase[:, None], axis=1)  # (3, m, 3)
+        e -= user_velocity[:, None, None]
+        e *= e
+        vel2 = e[0] + e[1]
+        vel2 += e[2]
+        vel = vel2.min(axis=1)
         steps = self._last - phase
         c = self.cost
         pos = dist2 if c.q_pos == 1.0 else c.q_pos * dist2
@@ -208,8 +206,8 @@ class SpatialIntentEstimator(IntentEstimator):
             angle = quat_angle_rad(pose[3:], self._q[self._base + phase])
             costs = costs + c.theta_weight * angle * angle
         if self.mode is IntentMode.HINDSIGHT:
-            at = self._start + phase
-            here = np.sqrt((px[at] - x) ** 2 + (py[at] - y) ** 2 + (pz[at] - z) ** 2)
+            px, py, pz = self._p3.take(self._start + phase, axis=1)
+            here = np.sqrt((px - x) ** 2 + (py - y) ** 2 + (pz - z) ** 2)
             self._user_progress_m = self._user_progress_m + (np.sqrt(dist2) - here)
             costs = self._user_progress_m
             self._hindsight_belief(costs)
@@ -218,7 +216,6 @@ class SpatialIntentEstimator(IntentEstimator):
         else:
             self.selected = int(costs.argmin())
             self.belief = self._one_hot[self.selected]
-        # (m, 3) prediction minus phase waypoint
-        offset = np.stack([dx[rows, best], dy[rows, best], dz[rows, best]], axis=1)
-        np.negative(offset, out=offset)
+        offset = np.empty((self._m, 3))  # prediction minus phase waypoint, C order for the sums
+        np.negative(d[:, rows, best].T, out=offset)
         return IntentEstimate._of(costs, self.belief, self.selected, phase, steps, np.sqrt(dist2), offset)
