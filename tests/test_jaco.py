@@ -179,6 +179,32 @@ def test_the_arm_filter_rejects_what_it_cannot_reach_and_counts_why(arm):
     assert 1 not in plan.bank.candidate_index.tolist()
 
 
+def test_the_arm_plan_merges_near_duplicates_among_what_it_can_follow(arm, monkeypatch):
+    """Two grasps 1 cm apart on one object are one to the user: the better-ranked is kept, unless
+    the arm cannot follow its path, when its twin takes its place; indices are into the list
+    given, past the merged twin."""
+    from mjassist.assistance import arm_plan
+
+    best = _candidate([0.1, -0.1, 0.05, 1.0, 0.0, 0.0, 0.0], 0)
+    twin = _candidate([0.1, -0.11, 0.05, 1.0, 0.0, 0.0, 0.0], 0)
+    other = _candidate([0.16, -0.1, 0.05, 1.0, 0.0, 0.0, 0.0], 1)
+    plan = plan_arm_assistance(arm, [best, twin, other])
+    assert plan.bank.candidate_index.tolist() == [0, 2]
+    assert [g.object_id for g in plan.bank.grasps] == [0, 1]
+    assert np.allclose(plan.bank.grasps[0].pose[:3], best.pose[:3])
+
+    follow = arm_plan._PathChecker.rejection
+
+    def not_to_best(self, poses, apertures):  # a link hit on the way to ``best`` only
+        hit = np.linalg.norm(poses[-1, :3] - best.pose[:3]) < 1e-9
+        return "arm: link hits stand-in" if hit else follow(self, poses, apertures)
+
+    monkeypatch.setattr(arm_plan._PathChecker, "rejection", not_to_best)
+    plan = plan_arm_assistance(arm, [best, twin, other])
+    assert plan.bank.candidate_index.tolist() == [1, 2]
+    assert {r.candidate_index: r.reason for r in plan.rejections} == {0: "arm: link hits stand-in"}
+
+
 def test_planned_paths_keep_the_arms_links_clear_of_the_scene(arm):
     setup = SpatialTrialSetup.prepare(SEED, scene=arm)
     bank, grip = setup.plan.bank, arm.gripper

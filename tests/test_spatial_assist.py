@@ -387,9 +387,20 @@ def test_merge_keeps_distinct_grasps_and_drops_near_duplicates():
     other = _grasp([0.1, 0.0, 0.05], object_id=1)
     # the same approach turned a quarter about it: the same path, one grasp to a position-only user
     turned = _grasp([0.1, 0.0, 0.05], se3.quat_exp(np.array([0.0, 0.0, np.pi / 2])), object_id=0)
-    tilted = _grasp([0.1, 0.0, 0.05], se3.quat_exp(np.array([0.0, 0.9, 0.0])), object_id=0)  # 52 deg
-    kept = merge_spatial_near_duplicates([a, deeper, near, aside, other, turned, tilted])
-    assert kept == [a, aside, other, tilted]
+    # approached 52 and 120 degrees apart, ending at the same place: one grasp to that user too
+    tilted = _grasp([0.1, 0.0, 0.05], se3.quat_exp(np.array([0.0, 0.9, 0.0])), object_id=0)
+    side = _grasp([0.1, 0.0, 0.05], se3.quat_exp(np.array([0.0, 2.1, 0.0])), object_id=0)
+    # from the side, 3.5 cm away along the first one's approach axis: another place
+    low = _grasp([0.1, 0.0, 0.015], se3.quat_exp(np.array([0.0, 2.1, 0.0])), object_id=0)
+    kept = merge_spatial_near_duplicates([a, deeper, near, aside, other, turned, tilted, side])
+    assert kept == [a, aside, other]
+    assert merge_spatial_near_duplicates([a, low]) == [a, low]
+    # the plane's bound on the approaches' angle, when asked for, keeps the tilted one apart
+    bounded = merge_spatial_near_duplicates([a, turned, tilted, side], angle_rad=np.pi / 4)
+    assert bounded == [a, tilted, side]
+    # the dot product of exactly opposite approaches may round below -1: pi still merges them
+    flipped = _grasp([0.1, 0.0, 0.05], se3.quat_exp(np.array([np.pi, 0.0, 0.0])), object_id=0)
+    assert merge_spatial_near_duplicates([a, flipped]) == [a]
 
 
 # -- the clearance guard -------------------------------------------------------------------------

@@ -25,9 +25,14 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from mjassist.assistance.spatial_plan import SpatialAssistancePlan, plan_spatial_assistance
+from mjassist.assistance.spatial_plan import (
+    SpatialAssistancePlan,
+    merge_spatial_near_duplicates,
+    plan_spatial_assistance,
+)
 from mjassist.assistance.spatial_trajectory import SpatialTrajectoryBank
 from mjassist.assistance.trajectory import Rejection
+from mjassist.checks import flag as _flag
 from mjassist.errors import InvalidArgumentError
 from mjassist.grasping.spatial_grasps import SpatialGraspCandidate
 from mjassist.hands.jaco import JacoIndex
@@ -117,7 +122,11 @@ def plan_arm_assistance(
         else:
             reachable.append(i)
     index_map = np.array(reachable, dtype=np.int64)
-    plan = plan_spatial_assistance(scene.grasp_scene, [cands[i] for i in reachable], **options)
+    # Near-duplicates are merged only among what the arm can follow: merged first, a candidate the
+    # arm cannot follow would take its followable twins with it. The floating plan's indices are
+    # then those of the reachable list, which ``index_map`` maps back.
+    merge = _flag("merge", options.pop("merge", True))
+    plan = plan_spatial_assistance(scene.grasp_scene, [cands[i] for i in reachable], merge=False, **options)
     rejected += [Rejection(int(index_map[r.candidate_index]), r.reason) for r in plan.rejections]
     checker = _PathChecker(scene)
     keep: list[int] = []
@@ -129,6 +138,9 @@ def plan_arm_assistance(
             rejected.append(Rejection(int(index_map[bank.candidate_index[k]]), why))
         else:
             keep.append(k)
+    if merge:
+        kept = {id(g) for g in merge_spatial_near_duplicates([bank.grasps[k] for k in keep])}
+        keep = [k for k in keep if id(bank.grasps[k]) in kept]
     rejected.sort(key=lambda r: r.candidate_index)
     return dataclasses.replace(plan, bank=_subset(bank, keep, index_map), rejections=tuple(rejected))
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from mjassist.arrays import FloatArray
 from mjassist.assistance.lqr import PAPER_SCHEDULE, CostSchedule, GainTable, solve_gains
-from mjassist.assistance.plan import MERGE_ANGLE_RAD, MERGE_DEPTH_M, MERGE_DISTANCE_M
+from mjassist.assistance.plan import MERGE_DEPTH_M, MERGE_DISTANCE_M
 from mjassist.assistance.spatial_assist import SpatialAssistant
 from mjassist.assistance.spatial_clearance import ClearanceGuard, HandBoxes
 from mjassist.assistance.spatial_trajectory import SpatialTrajectoryBank, plan_spatial_trajectories
@@ -38,6 +38,12 @@ FLIP_Z = np.array([0.0, 0.0, 0.0, 1.0])  # (w, x, y, z): pi about the TCP's own 
 # closing on the neighbour of the one the user meant. Within the evaluation's 1 cm tolerance of
 # each other they are one grasp; beyond it, the user cannot tell them apart by moving.
 SPATIAL_MERGE_DISTANCE_M = 2.0 * MERGE_DISTANCE_M
+# No bound on the approach axes' angle, unlike the plane's 45 degrees: two grasps whose positions
+# are this close on one object end where a position-only user cannot tell them apart, however
+# they are turned, and the system sets the orientation. With the plane's bound, a user's reach on
+# the development scenes was contested by grasps of one object approached 45-100 degrees apart,
+# the assistant settling on one the user did not mean and closing 1.5-8 cm from it.
+SPATIAL_MERGE_ANGLE_RAD = math.pi
 
 
 @dataclass(frozen=True)
@@ -87,19 +93,22 @@ def merge_spatial_near_duplicates(
     grasps: Sequence[SpatialGraspCandidate],
     *,
     distance_m: float = SPATIAL_MERGE_DISTANCE_M,
-    angle_rad: float = MERGE_ANGLE_RAD,
+    angle_rad: float = SPATIAL_MERGE_ANGLE_RAD,
     depth_m: float = MERGE_DEPTH_M,
 ) -> list[SpatialGraspCandidate]:
-    """``grasps`` (best first) without those on the same object as a better-ranked one whose
-    approach axis is within ``angle_rad`` of theirs and, in its approach frame, within
-    ``distance_m`` (``SPATIAL_MERGE_DISTANCE_M``, 2 cm) across its approach axis and ``depth_m``
-    (3 cm) along it: the user drives only the
-    position and cannot tell them apart (the planar ``merge_near_duplicates``). Unlike the
-    plane's, the test leaves out the turn about the approach axis: two grasps that differ only
-    in it (a box pinched across its length or its width from above) share their whole approach
-    path, so no motion of the user's can say which is meant, and the system sets the turn."""
+    """``grasps`` (best first) without those on the same object as a better-ranked one that
+    lies, in its approach frame, within ``distance_m`` (``SPATIAL_MERGE_DISTANCE_M``, 2 cm) across
+    its approach axis and ``depth_m`` (3 cm) along it, and whose approach axis is within
+    ``angle_rad`` of theirs (default pi: any): the user drives only the position and cannot tell
+    them apart (the planar ``merge_near_duplicates``). Unlike the plane's, the test leaves out the
+    turn about the approach axis and, by default, the approach itself: two grasps that differ
+    only in them (a box pinched across its length or its width, from above or from the side)
+    end at one place, so no motion of the user's can say which is meant, and the system sets the
+    orientation."""
     kept: list[SpatialGraspCandidate] = []
     along_m = max(depth_m, distance_m)
+    # pi admits every pair, even a dot product rounded just below -1
+    min_cos = math.cos(angle_rad) if angle_rad < math.pi else -math.inf
     for g in grasps:
         duplicate = False
         for k in kept:
@@ -112,7 +121,7 @@ def merge_spatial_near_duplicates(
             if (
                 abs(along) <= along_m
                 and across <= distance_m
-                and float(axis @ approach_axis(g.pose)) >= math.cos(angle_rad)
+                and float(axis @ approach_axis(g.pose)) >= min_cos
             ):
                 duplicate = True
                 break
