@@ -269,7 +269,8 @@ class SpatialAssistant:
         """At the end of the selected trajectory within tolerance, turned to the grasp."""
         if sel < 0 or steps_to_go > 1:
             return False
-        near = float(np.linalg.norm(pose[:3] - self._grasp_p[sel])) <= self.close_tol_m
+        offset = pose[:3] - self._grasp_p[sel]
+        near = math.sqrt(float(offset @ offset)) <= self.close_tol_m  # np.linalg.norm's formula
         q = self._grasp_q[sel]
         aligned = float(quat_angle_rad(pose[3:], q)) <= self.close_tol_rad
         return near and aligned and float(quat_angle_rad(self._quat, q)) <= ALIGNED_RAD

@@ -109,11 +109,11 @@ class ClearanceGuard:
         # a box grown by the margin along its three axes reaches sqrt(3) margins further at a corner
         self._radius = boxes.hull_radius_m + math.sqrt(3.0) * self.margin_m
         self._hull = boxes.hull_centre_m
-        # (4,) where the hand's sphere was last clear of every point, and by how much beyond
-        # ``_radius`` the nearest was: until its centre has moved that far from there, nothing is
-        # within ``_radius`` of it (the triangle inequality), so a step needs no query. A cache
-        # only: the guard's answers are the same with it, whichever assistant asks.
-        self._free_at: FloatArray | None = None
+        # (x, y, z, slack): where the hand's sphere was last clear of every point, and by how much
+        # beyond ``_radius`` the nearest was: until its centre has moved that far from there,
+        # nothing is within ``_radius`` of it (the triangle inequality), so a step needs no query.
+        # A cache only: the guard's answers are the same with it, whichever assistant asks.
+        self._free_at: tuple[float, float, float, float] | None = None
 
     def count(self, position: FloatArray, quat: FloatArray, aperture_m: float) -> int:
         """Sensed points inside the hand at TCP ``position`` (3,), orientation ``quat`` (4,)."""
@@ -141,18 +141,18 @@ class ClearanceGuard:
         p = pose[:3]
         R_now, R_next = _matrix(pose[3:]), _matrix(quat_next)
         hull_now, hull_next = R_now @ self._hull, R_next @ self._hull
-        centre = p + hull_now
+        centre = (p + hull_now).tolist()
         # Every pose this step may test (the step at ``quat_next``, at most ``speed`` fast) has its
-        # sphere's centre within ``reach`` of ``centre``.
-        reach = speed * dt_s + float(np.linalg.norm(hull_next - hull_now))
+        # sphere's centre within ``reach`` of ``centre``. Scalar math: this runs every step.
+        reach = speed * dt_s + math.dist(hull_next.tolist(), hull_now.tolist())
         free = self._free_at
-        if free is not None and float(np.linalg.norm(centre - free[:3])) + reach < free[3] - 1e-9:
+        if free is not None and math.dist(centre, free[:3]) + reach < free[3] - 1e-9:
             return velocity
         self._free_at = None
         near = self.tree.query_ball_point(centre, self._radius + reach)
         if not near:
             nearest = float(self.tree.query(centre)[0])
-            self._free_at = np.append(centre, nearest - self._radius)
+            self._free_at = (*centre, nearest - self._radius)
             return velocity
         points = self.points[near]
         now = self._count(points, p, R_now, aperture_m)

@@ -10,6 +10,7 @@ off the grasp's. Backing out is never held back.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -77,7 +78,8 @@ class SpatialApproachGuide:
         offset = pose[:3] - self.grasp_m[k]
         s = float(offset @ a)
         e = offset - s * a
-        return -float(self.depth_m[k]) - self.radius_m <= s and float(np.linalg.norm(e)) <= self.radius_m
+        # sqrt(e . e) is np.linalg.norm's own formula, without its overhead: this runs every step
+        return -float(self.depth_m[k]) - self.radius_m <= s and math.sqrt(float(e @ e)) <= self.radius_m
 
     def apply(self, pose: FloatArray, velocity: FloatArray, k: int, strength: float) -> FloatArray:
         """The (3,) velocity guided on candidate ``k``'s approach from the TCP ``pose`` (7,) and
@@ -90,7 +92,7 @@ class SpatialApproachGuide:
         s = float(offset @ a)  # along the approach, <= 0 before the grasp
         e = offset - s * a  # across it
         depth = float(self.depth_m[k])
-        if not (-depth - self.radius_m <= s and float(np.linalg.norm(e)) <= self.radius_m):
+        if not (-depth - self.radius_m <= s and math.sqrt(float(e @ e)) <= self.radius_m):
             return velocity
         alpha = min(1.0, strength)
         va = float(velocity @ a)

@@ -194,6 +194,7 @@ class SpatialIntentEstimator(IntentEstimator):
         vel2 += e[2]
         vel = vel2.min(axis=1)
         steps = self._last - phase
+        distance = np.sqrt(dist2)
         c = self.cost
         pos = dist2 if c.q_pos == 1.0 else c.q_pos * dist2
         if c.r_vel != 1.0:
@@ -208,7 +209,7 @@ class SpatialIntentEstimator(IntentEstimator):
         if self.mode is IntentMode.HINDSIGHT:
             px, py, pz = self._p3.take(self._start + phase, axis=1)
             here = np.sqrt((px - x) ** 2 + (py - y) ** 2 + (pz - z) ** 2)
-            self._user_progress_m = self._user_progress_m + (np.sqrt(dist2) - here)
+            self._user_progress_m = self._user_progress_m + (distance - here)
             costs = self._user_progress_m
             self._hindsight_belief(costs)
         elif self.mode is IntentMode.BAYES:
@@ -218,4 +219,4 @@ class SpatialIntentEstimator(IntentEstimator):
             self.belief = self._one_hot[self.selected]
         offset = np.empty((self._m, 3))  # prediction minus phase waypoint, C order for the sums
         np.negative(d[:, rows, best].T, out=offset)
-        return IntentEstimate._of(costs, self.belief, self.selected, phase, steps, np.sqrt(dist2), offset)
+        return IntentEstimate._of(costs, self.belief, self.selected, phase, steps, distance, offset)

@@ -256,7 +256,7 @@ def turn_toward(q_from: FloatArray, q_to: FloatArray, max_angle_rad: float) -> F
         q_to = -q_to  # the same rotation, on the short way's side
     turn = np.zeros(3)
     mujoco.mju_subQuat(turn, q_to, q_from)  # q_from * exp(turn) = q_to
-    angle = float(np.linalg.norm(turn))
+    angle = math.sqrt(float(turn @ turn))  # np.linalg.norm's formula, without its overhead
     if angle <= max_angle_rad:
         return np.asarray(q_to, dtype=np.float64)
     out = np.array(q_from, dtype=np.float64)
