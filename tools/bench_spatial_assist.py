@@ -89,8 +89,8 @@ def main() -> None:
     def reference_us() -> float:
         return median_us(lambda: mujoco.mj_step(scene.model, data), 1000)
 
-    with_guard, refs = _steps(bank, guard, args, reference_us)
-    without, refs_without = _steps(bank, None, args, reference_us)
+    with_guard, means, refs = _steps(bank, guard, args, reference_us)
+    without, _, refs_without = _steps(bank, None, args, reference_us)
     every_ref = [*refs.values(), *refs_without.values()]
     result: dict[str, object] = {
         "world": "spatial",
@@ -101,6 +101,8 @@ def main() -> None:
         "mj_step_us": float(np.median(every_ref)),
         "mj_step_us_range": [min(every_ref), max(every_ref)],
         "step_us": with_guard,
+        # the guard's tree query and box tests run only near the clutter: a heavier tail
+        "step_us_mean": means,
         "step_us_without_clearance": without,
         "step_in_mj_steps": {k: v / refs[k] for k, v in with_guard.items()},
         "step_in_mj_steps_without_clearance": {k: v / refs_without[k] for k, v in without.items()},
@@ -114,10 +116,11 @@ def _steps(
     guard: ClearanceGuard | None,
     args: argparse.Namespace,
     reference_us: Callable[[], float],
-) -> tuple[dict[str, float], dict[str, float]]:
-    """Median step time (us) per mode, a user moving along trajectory 0 and back to its start,
-    and the mj_step (us) measured just before each mode's steps."""
+) -> tuple[dict[str, float], dict[str, float], dict[str, float]]:
+    """Median and mean step time (us) per mode, a user moving along trajectory 0 and back to its
+    start, and the mj_step (us) measured just before each mode's steps."""
     steps: dict[str, float] = {}
+    means: dict[str, float] = {}
     refs: dict[str, float] = {}
     for mode in Mode:
         assistant = SpatialAssistant(bank, mode, clearance=guard)
@@ -136,7 +139,8 @@ def _steps(
                 pose = bank.poses[k, 0].copy()
                 assistant.reset(pose, 0.06)
         steps[mode.value] = 1e6 * float(np.median(times))
-    return steps, refs
+        means[mode.value] = 1e6 * float(np.mean(times))
+    return steps, means, refs
 
 
 if __name__ == "__main__":

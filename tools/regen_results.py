@@ -337,23 +337,27 @@ def spatial_assist_text(b: dict, v: dict, where: str) -> str:
         f"`tools/bench_spatial_assist.py` ({b['candidates']} candidates x {b['waypoints']} waypoints, "
         f"beside mj_step of {b['scene']}); {versions_line(v)}; {where}.",
         "",
-        "| mode | step, µs (median) | in mj_steps | without the clearance guard, µs | in mj_steps |",
-        "|---|---:|---:|---:|---:|",
-        f"| mj_step (the reference) | {b['mj_step_us']:.0f} | 1 | | |",
+        "| mode | step, µs (median) | in mj_steps | mean, µs | without the guard, µs | in mj_steps |",
+        "|---|---:|---:|---:|---:|---:|",
+        f"| mj_step (the reference) | {b['mj_step_us']:.0f} | 1 | | | |",
     ]
     bare = b.get("step_us_without_clearance", {})
     bare_ratio = b.get("step_in_mj_steps_without_clearance", {})
+    means = b.get("step_us_mean", {})
     for mode, us in b["step_us"].items():
         other = bare.get(mode)
         ratio = bare_ratio.get(mode, other / b["mj_step_us"] if other is not None else None)
         tail = f"{other:.0f} | {ratio:.2f}" if other is not None else " | "
-        lines.append(f"| {mode} | {us:.0f} | {b['step_in_mj_steps'][mode]:.2f} | {tail} |")
+        mean = f"{means[mode]:.0f}" if mode in means else ""
+        lines.append(f"| {mode} | {us:.0f} | {b['step_in_mj_steps'][mode]:.2f} | {mean} | {tail} |")
     if "mj_step_us_range" in b:
         lo, hi = b["mj_step_us_range"]
         lines += [
             "",
             f"mj_step was measured again just before each mode's steps ({lo:.0f}–{hi:.0f} µs; the "
-            "table gives the median), and each ratio is to the measurement beside it.",
+            "table gives the median), and each ratio is to the measurement beside it. The mean "
+            "(with the guard) counts the steps near the clutter, where the guard queries the "
+            "sensed points and tests the hand's boxes, in full.",
         ]
     return "\n".join(lines)
 
