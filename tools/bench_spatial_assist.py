@@ -81,7 +81,7 @@ def main() -> None:
     # The clearance guard on the scene's own sensed points, as a trial's assistant has it: the
     # synthetic reaches run through the clutter, so the guard's fall-backs are exercised too.
     features = sense_spatial(scene)
-    guard = ClearanceGuard(features.points, HandBoxes(scene.model, scene.gripper))
+    guard = ClearanceGuard(features.points, HandBoxes(scene.model, scene.floating))
     data = scene.new_data()
 
     # This virtual machine's speed drifts within a minute: the reference is measured again just
