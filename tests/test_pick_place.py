@@ -104,9 +104,10 @@ def test_the_grasp_stage_is_the_grasp_trial_step_for_step(bayes, setup):
     assert truncated(grasp, len(grasp)) is grasp
 
 
-def test_place_times_come_from_the_set_down_not_the_assistants_release(setup):
-    # blend's grasp-stage assistant lets go ("release" events) long before the carry
-    log = run_pick_place_trial(setup, "blend", SpatialScriptedOperator())
+def test_place_times_come_from_the_set_down_not_the_assistants_release():
+    # on development seed 3 blend's grasp-stage assistant lets go ("release" events) long before
+    # the carry (on seed 1, since the merge of grasps approached from any angle, it never does)
+    log = run_pick_place_trial(SpatialTrialSetup.prepare(3), "blend", SpatialScriptedOperator())
     m = pick_place_metrics(log)
     start = float(log.trial.time_s[log.place_start])
     set_down = [e.time_s for e in log.trial.events if e.kind == "set_down"]
