@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
-from mjassist.arrays import FloatArray
+from mjassist.arrays import FloatArray, IntArray
 from mjassist.assistance.intent import (
     BELIEF_BETA,
     CORRECTED_COST,
@@ -185,6 +185,35 @@ class SpatialIntentEstimator(IntentEstimator):
         phase = self.phase + best
         phase -= PHASE_WINDOW
         self.phase = phase
+        steps = self._last - phase
+        distance = np.sqrt(dist2)
+        if self.mode is IntentMode.HINDSIGHT:
+            # Its belief is the user's progress toward each goal alone: no selection cost.
+            w = self._p3.take(self._start + phase, axis=1)  # (3, m) each phase's waypoint
+            w -= pose[:3, None]
+            w *= w
+            here = w[0] + w[1]
+            here += w[2]
+            np.sqrt(here, out=here)
+            self._user_progress_m = self._user_progress_m + (distance - here)
+            costs = self._user_progress_m
+            self._hindsight_belief(costs)
+        else:
+            costs = self._selection_costs(pose, user_velocity, phase, steps, dist2)
+            if self.mode is IntentMode.BAYES:
+                self._update_belief(costs, idle3(user_velocity))
+            else:
+                self.selected = int(costs.argmin())
+                self.belief = self._one_hot[self.selected]
+        offset = np.empty((self._m, 3))  # prediction minus phase waypoint, C order for the sums
+        np.negative(d[:, rows, best].T, out=offset)
+        return IntentEstimate._of(costs, self.belief, self.selected, phase, steps, distance, offset)
+
+    def _selection_costs(
+        self, pose: FloatArray, user_velocity: FloatArray, phase: IntArray, steps: IntArray, dist2: FloatArray
+    ) -> FloatArray:
+        """(m,) the selection cost at the new ``phase`` (m,) from the squared distances ``dist2``
+        (m,) of the prediction to it, ``steps`` (m,) to go."""
         # A user turns a corner a step early or late: the closest of the trajectory's velocities
         # at the phase and its two neighbours.
         e = self._v3.take(self._corner + phase[:, None], axis=1)  # (3, m, 3)
@@ -193,8 +222,6 @@ class SpatialIntentEstimator(IntentEstimator):
         vel2 = e[0] + e[1]
         vel2 += e[2]
         vel = vel2.min(axis=1)
-        steps = self._last - phase
-        distance = np.sqrt(dist2)
         c = self.cost
         pos = dist2 if c.q_pos == 1.0 else c.q_pos * dist2
         if c.r_vel != 1.0:
@@ -206,17 +233,4 @@ class SpatialIntentEstimator(IntentEstimator):
         if c.theta_weight:
             angle = quat_angle_rad(pose[3:], self._q[self._base + phase])
             costs = costs + c.theta_weight * angle * angle
-        if self.mode is IntentMode.HINDSIGHT:
-            px, py, pz = self._p3.take(self._start + phase, axis=1)
-            here = np.sqrt((px - x) ** 2 + (py - y) ** 2 + (pz - z) ** 2)
-            self._user_progress_m = self._user_progress_m + (distance - here)
-            costs = self._user_progress_m
-            self._hindsight_belief(costs)
-        elif self.mode is IntentMode.BAYES:
-            self._update_belief(costs, idle3(user_velocity))
-        else:
-            self.selected = int(costs.argmin())
-            self.belief = self._one_hot[self.selected]
-        offset = np.empty((self._m, 3))  # prediction minus phase waypoint, C order for the sums
-        np.negative(d[:, rows, best].T, out=offset)
-        return IntentEstimate._of(costs, self.belief, self.selected, phase, steps, distance, offset)
+        return costs
