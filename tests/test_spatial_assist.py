@@ -382,8 +382,8 @@ def test_nearer_twin_picks_the_half_turn_closer_to_the_start():
 def test_merge_keeps_distinct_grasps_and_drops_near_duplicates():
     a = _grasp([0.1, 0.0, 0.05], object_id=0)
     deeper = _grasp([0.1, 0.0, 0.03], object_id=0)  # 2 cm along the approach: one grasp to the user
-    aside = _grasp([0.1, 0.025, 0.05], object_id=0)  # 2.5 cm across: another
-    near = _grasp([0.1, 0.015, 0.05], object_id=0)  # 1.5 cm across: one grasp to a keypad user
+    aside = _grasp([0.1, 0.035, 0.05], object_id=0)  # 3.5 cm across: another
+    near = _grasp([0.1, 0.025, 0.05], object_id=0)  # 2.5 cm across: one grasp to a keypad user
     other = _grasp([0.1, 0.0, 0.05], object_id=1)
     # the same approach turned a quarter about it: the same path, one grasp to a position-only user
     turned = _grasp([0.1, 0.0, 0.05], se3.quat_exp(np.array([0.0, 0.0, np.pi / 2])), object_id=0)

@@ -31,13 +31,15 @@ from mjassist.names import Mode
 from mjassist.scene.spatial_scene import SpatialScene
 
 FLIP_Z = np.array([0.0, 0.0, 0.0, 1.0])  # (w, x, y, z): pi about the TCP's own z (approach) axis
-# Across the approach line, twice the plane's 1 cm: in space a keypad user steers two axes across
-# it, each in 4 mm steps and 45 degree sectors, perceiving with 1.5-3 mm noise, and candidates on
-# one object 1-2 cm apart with approaches a few degrees apart (a pinch across a box's face seated
-# a little higher or lower) competed for the intent in most development scenes, the assistant
-# closing on the neighbour of the one the user meant. Within the evaluation's 1 cm tolerance of
-# each other they are one grasp; beyond it, the user cannot tell them apart by moving.
-SPATIAL_MERGE_DISTANCE_M = 2.0 * MERGE_DISTANCE_M
+# Across the approach line, three times the plane's 1 cm and as far as along it: in space a keypad
+# user steers two axes across it, each in 4 mm steps and 45 degree sectors, perceiving with
+# 1.5-3 mm noise, and candidates on one object 1-3 cm apart (a pinch across a box's face seated a
+# little higher or lower, and further along it) competed for the intent in most development
+# scenes, the assistant closing on the neighbour of the one the user meant: at 1 cm most reaches,
+# at 2 cm still the path-planning user's that descend past a shallower grasp 2.6-2.7 cm aside to a
+# deeper one. Within the evaluation's 1 cm tolerance of each other they are one grasp; beyond it,
+# the user cannot tell them apart by moving until the hand is there.
+SPATIAL_MERGE_DISTANCE_M = 3.0 * MERGE_DISTANCE_M
 # No bound on the approach axes' angle, unlike the plane's 45 degrees: two grasps whose positions
 # are this close on one object end where a position-only user cannot tell them apart, however
 # they are turned, and the system sets the orientation. With the plane's bound, a user's reach on
@@ -97,7 +99,7 @@ def merge_spatial_near_duplicates(
     depth_m: float = MERGE_DEPTH_M,
 ) -> list[SpatialGraspCandidate]:
     """``grasps`` (best first) without those on the same object as a better-ranked one that
-    lies, in its approach frame, within ``distance_m`` (``SPATIAL_MERGE_DISTANCE_M``, 2 cm) across
+    lies, in its approach frame, within ``distance_m`` (``SPATIAL_MERGE_DISTANCE_M``, 3 cm) across
     its approach axis and ``depth_m`` (3 cm) along it, and whose approach axis is within
     ``angle_rad`` of theirs (default pi: any): the user drives only the position and cannot tell
     them apart (the planar ``merge_near_duplicates``). Unlike the plane's, the test leaves out the
