@@ -121,7 +121,7 @@ class ClearanceGuard:
             return 0
         R = _matrix(quat)
         near = self.tree.query_ball_point(position + R @ self._hull, self._radius)
-        return self.boxes.inside((self.points[near] - position) @ R, aperture_m, self.margin_m) if near else 0
+        return self._count(self.points[near], position, R, aperture_m) if near else 0
 
     def _count(self, points: FloatArray, position: FloatArray, R: FloatArray, aperture_m: float) -> int:
         """``count`` over ``points`` (k, 3), a superset of the sensed points near the hand, with
