@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -81,6 +83,10 @@ def test_sampled_closed_loop_converges_to_the_trajectory() -> None:
 def test_unstable_or_bad_schedules_raise() -> None:
     with pytest.raises(NumericalError, match="not finite"):
         solve_gains(CostSchedule(terminal_pos=0.0, decay_per_s=1e5), 0.04, 50)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # an error, not a RuntimeWarning as well
+        with pytest.raises(NumericalError, match="closed-form gain is not finite"):
+            closed_form_gain(CostSchedule(q_pos=1e300, r_vel=1e300, decay_per_s=1e10), [0.0, 1.0])
     with pytest.raises(InvalidArgumentError, match="r_vel"):
         CostSchedule(r_vel=0.0)
     with pytest.raises(InvalidArgumentError, match="q_pos"):

@@ -139,9 +139,10 @@ def closed_form_gain(schedule: CostSchedule, tau_s: ArrayLike) -> FloatArray:
     _check_schedule(schedule)
     taus = _times("tau_s", tau_s)
     q, r, lam, y0 = schedule.q_pos, schedule.r_vel, schedule.decay_per_s, schedule.p_final
-    disc = np.sqrt(lam * lam * r * r + 4.0 * q * r)
-    a, b = (lam * r + disc) / 2.0, (lam * r - disc) / 2.0  # roots of y^2 - lam r y - q r = 0
+    # numbers large enough to overflow here are reported below as a NumericalError, not a warning
     with np.errstate(over="ignore", invalid="ignore"):
+        disc = np.sqrt(lam * lam * r * r + 4.0 * q * r)
+        a, b = (lam * r + disc) / 2.0, (lam * r - disc) / 2.0  # roots of y^2 - lam r y - q r = 0
         w = (y0 - a) / (y0 - b) * np.exp(-(a - b) / r * taus)
         k = (a - b * w) / (1.0 - w) / r
     if not np.all(np.isfinite(k)):
