@@ -47,6 +47,19 @@ def test_every_regen_block_holds_what_the_results_file_says() -> None:
                 assert _block(path, name) == body, f"{path.name} {name}: run tools/regen_results.py"
 
 
+def test_a_run_made_apart_is_read_back_with_its_wall_time_and_workers(tmp_path) -> None:
+    (tmp_path / "eval_spatial").mkdir()
+    summary = {"n_scenes": 3, "n_trials": 54, "groups": {}}
+    (tmp_path / "eval_spatial" / "summary.json").write_text(json.dumps(summary))
+    (tmp_path / "eval_spatial.log").write_text("[...] 54/54 trials\n54 trials on 3 test scenes in 125 s\n")
+    run = regen_results.read_run(tmp_path, "eval_spatial")
+    assert (run["summary"], run["scenes"], run["wall_s"], run["workers"]) == (summary, 3, 125.0, 1)
+    # a resumed run's log says only its last part: runs.json overrides it
+    (tmp_path / "runs.json").write_text(json.dumps({"eval_spatial": {"workers": 2, "wall_s": 4000}}))
+    run = regen_results.read_run(tmp_path, "eval_spatial")
+    assert (run["wall_s"], run["workers"]) == (4000.0, 2)
+
+
 def test_the_scene_example_is_what_the_command_prints(tmp_path, monkeypatch, capsys) -> None:
     _results()
     monkeypatch.chdir(tmp_path)

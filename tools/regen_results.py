@@ -12,6 +12,9 @@ Runs, each in a scratch folder so the printed paths read as a user's would:
   SCENES held-out scenes, 2 workers) and ``tools/bench_spatial_assist.py``: docs/spatial.md
   (``--spatial-only`` runs nothing planar and keeps its figures from docs/results.json);
   ``--spatial-assist`` re-runs that benchmark alone, keeping the evaluation;
+  ``--spatial-evaluation-from DIR`` reads that evaluation instead from a run of ``mjassist evaluate
+  --world spatial --workers 2 --out DIR/eval_spatial`` (its output in DIR/eval_spatial.log), which
+  ``--resume`` can continue after an interruption (about 1.5 h at the default 200 scenes);
 - with ``--arm-from DIR``, the Jaco arm's figures of docs/arm.md, read from the outputs of the
   commands listed there (run into DIR: hours on 2 cores, so they are not run from here);
 - with ``--executors``, ``tools/bench_executors.py`` on the default evaluation's first 30
@@ -213,7 +216,9 @@ def blocks(results: dict) -> dict[str, str]:
         out["executors"] = executors_text(ex, ex.get("where", results["machine"]))
     if "spatial_evaluation" in results:
         se = results["spatial_evaluation"]
-        command = f"python tools/regen_results.py --spatial-only --spatial-evaluation {se['scenes']}"
+        command = se.get(
+            "command", f"python tools/regen_results.py --spatial-only --spatial-evaluation {se['scenes']}"
+        )
         out["spatial-evaluation"] = evaluation_table(se, command, switches=True)
         out["spatial-assist-bench"] = spatial_assist_text(se["assist"], se["versions"], se["machine"])
     if "arm" in results:
@@ -294,29 +299,32 @@ def arm_bench_text(b: dict) -> str:
     return "\n".join(lines)
 
 
-def read_arm_runs(folder: Path) -> dict:
-    """results["arm"] from the outputs of the commands docs/arm.md lists, run into ``folder``:
-    eval_arm/, pp_jaco/, pp_floating/ (each with summary.json, and a <name>.log of the CLI's output
-    whose last lines say the wall time), bench_arm.json, and runs.json ({name: {"workers": N}})."""
+def read_run(folder: Path, name: str) -> dict:
+    """One evaluation run into ``folder``: ``name``/summary.json, ``name``.log (the CLI's output,
+    whose last lines say the wall time) and runs.json ({name: {"workers": N, "wall_s": S}}, both
+    optional: 1 worker, and the log's time, which a run resumed after an interruption undercounts)."""
     from mjassist.provenance import versions
 
     runs = json.loads((folder / "runs.json").read_text()) if (folder / "runs.json").is_file() else {}
+    summary = json.loads((folder / name / "summary.json").read_text())
+    text = (folder / f"{name}.log").read_text()
+    took = re.findall(r"trials on \d+ \w+ scenes in (\d+) s", text)
+    return {
+        "summary": summary,
+        "wall_s": float(runs.get(name, {}).get("wall_s", took[-1] if took else "nan")),
+        "scenes": summary["n_scenes"],
+        "workers": int(runs.get(name, {}).get("workers", 1)),
+        "versions": versions(),
+        "machine": machine(),
+    }
+
+
+def read_arm_runs(folder: Path) -> dict:
+    """results["arm"] from the outputs of the commands docs/arm.md lists, run into ``folder``:
+    eval_arm/, pp_jaco/, pp_floating/ (each read by ``read_run``) and bench_arm.json."""
 
     def run_of(name: str) -> dict:
-        out = folder / name
-        summary = json.loads((out / "summary.json").read_text())
-        text = (folder / f"{name}.log").read_text()
-        took = re.findall(r"trials on \d+ \w+ scenes in (\d+) s", text)
-        workers = int(runs.get(name, {}).get("workers", 1))
-        return {
-            "summary": summary,
-            # a run resumed after an interruption says its whole wall time in runs.json
-            "wall_s": float(runs.get(name, {}).get("wall_s", took[-1] if took else "nan")),
-            "scenes": summary["n_scenes"],
-            "workers": workers,
-            "versions": versions(),
-            "machine": machine(),
-        }
+        return read_run(folder, name)
 
     arm: dict = {}
     if (folder / "eval_arm" / "summary.json").is_file():
@@ -542,6 +550,14 @@ def main() -> int:
         help="also the spatial world's evaluation on SCENES held-out scenes and its assist benchmark",
     )
     parser.add_argument(
+        "--spatial-evaluation-from",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="the same, the evaluation read from a run of mjassist evaluate --world spatial into "
+        "DIR/eval_spatial (its output in DIR/eval_spatial.log); the assist benchmark is run",
+    )
+    parser.add_argument(
         "--spatial-assist",
         action="store_true",
         help="also tools/bench_spatial_assist.py alone (kept with the spatial evaluation's figures)",
@@ -600,7 +616,12 @@ def main() -> int:
                 "versions": results["versions"],
                 "machine": results["machine"],
             }
-        if args.spatial_assist and not args.spatial_evaluation:
+        if args.spatial_evaluation_from is not None:
+            results["spatial_evaluation"] = read_run(args.spatial_evaluation_from, "eval_spatial") | {
+                "assist": bench("bench_spatial_assist.py", cwd=cwd),
+                "command": "python tools/regen_results.py --spatial-only --spatial-evaluation-from DIR",
+            }
+        if args.spatial_assist and not (args.spatial_evaluation or args.spatial_evaluation_from):
             previous = json.loads((ROOT / "docs" / "results.json").read_text())
             results["spatial_evaluation"] = previous["spatial_evaluation"] | {
                 "assist": bench("bench_spatial_assist.py", cwd=cwd)
@@ -636,7 +657,10 @@ def main() -> int:
             ("lines", args.spatial_only),
             ("study", args.spatial_only),
             ("bench", args.skip_bench or args.spatial_only),
-            ("spatial_evaluation", not (args.spatial_evaluation or args.spatial_assist)),
+            (
+                "spatial_evaluation",
+                not (args.spatial_evaluation or args.spatial_evaluation_from or args.spatial_assist),
+            ),
             ("evaluation", not args.evaluation),
             ("executors", not args.executors),
             ("spatial", not args.spatial),
