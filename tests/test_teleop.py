@@ -399,7 +399,10 @@ def test_an_interrupt_while_the_videos_render_leaves_every_written_file_whole(x_
     args += ["--video", str(files["mp4"]), "--width", "640", "--height", "480"]
     session = Session(x_display, args, tmp_path / "state.jsonl")
     try:
-        session.key("KP_6", 50, key=6)  # 2 s: 50 frames to render
+        session.key("KP_6", 50, key=6)
+        # 8 s in all: 200 frames to render, so that the interrupt comes well within the render
+        # (50 frames could finish within the wait below)
+        session.key("KP_5", 150, key=5)
         session.key("F10", 0)
         deadline = time.monotonic() + 60
         while not files["rrd"].exists() and time.monotonic() < deadline:
@@ -407,6 +410,7 @@ def test_an_interrupt_while_the_videos_render_leaves_every_written_file_whole(x_
         assert files["rrd"].exists(), "the recording was not written before the video"
         time.sleep(0.5)
         assert not files["mp4"].exists()  # still rendering
+        assert session.proc.poll() is None, "the session ended before the interrupt"
         session.proc.send_signal(signal.SIGINT)
         _, err = session.finish()
     finally:
