@@ -369,6 +369,31 @@ def test_guide_removes_sideways_motion_near_the_grasp(bank):
     assert np.array_equal(guide.apply(far, np.array([0.05, 0.02, -0.05]), 1, 1.0), [0.05, 0.02, -0.05])
 
 
+def test_guide_lines_the_hand_up_before_it_goes_deeper(bank):
+    guide = SpatialApproachGuide.from_bank(bank)
+    g = bank.grasps[1]  # straight down, the corridor 5 cm deep
+    down = np.array([0.0, 0.0, -0.1])
+    e = np.array([0.006, -0.008, 0.0])  # 1 cm across, in x and y
+    # 3 cm back (where the fade-in alone would correct two thirds of the motion across): held at its
+    # depth, the full feedback onto the axis
+    out = guide.apply(_pose(g.pose[:3] + e + np.array([0.0, 0.0, 0.03])), down, 1, 1.0)
+    np.testing.assert_allclose(out, [-8.0 * 0.006, 8.0 * 0.008, 0.0], atol=1e-12)
+    # half the assistance weight: half way, across and along
+    half = guide.apply(_pose(g.pose[:3] + e + np.array([0.0, 0.0, 0.03])), down, 1, 0.5)
+    np.testing.assert_allclose(half, [-4.0 * 0.006, 4.0 * 0.008, -0.05], atol=1e-12)
+    # before the pre-grasp pose nothing is lined up
+    above = _pose(g.pose[:3] + e + np.array([0.0, 0.0, 0.055]))
+    np.testing.assert_allclose(guide.apply(above, down, 1, 1.0), down)
+    # within LINE_UP_M (4 mm) the push goes in at full speed
+    near = guide.apply(_pose(g.pose[:3] + np.array([0.002, 0.0, 0.03])), down, 1, 1.0)
+    assert near[2] == pytest.approx(-0.1)
+    # moving sideways is not lined up: the fade-in (two thirds, 3 cm back) lets the user leave
+    side = np.array([0.1, 0.0, 0.0])
+    out = guide.apply(_pose(g.pose[:3] + e + np.array([0.0, 0.0, 0.03])), side, 1, 1.0)
+    fade = (0.05 - 0.03) / (0.05 - 0.02)
+    np.testing.assert_allclose(out[:2], [0.1 + fade * (-8.0 * 0.006 - 0.1), fade * 8.0 * 0.008], atol=1e-12)
+
+
 def test_nearer_twin_picks_the_half_turn_closer_to_the_start():
     yaw = se3.quat_exp(np.array([0.0, 0.0, 3.0]))  # nearly a half turn about the approach axis
     g = _grasp([0.1, 0.0, 0.05], yaw)

@@ -5,7 +5,10 @@ Inside the corridor, in proportion to the assistance weight: the motion across t
 (3,) vector perpendicular to it) is replaced by a feedback onto the axis, fading in from the
 pre-grasp pose to all of it ``FULL_GUIDE_M`` before the grasp; the hand goes no deeper than the
 grasp, and no deeper than the pre-grasp pose while its orientation is more than ``ALIGN_RAD``
-off the grasp's. Backing out is never held back.
+off the grasp's; pushed in past the pre-grasp pose while more than ``LINE_UP_M`` off the axis, it
+is lined up first (the feedback across in full, no deeper until within ``LINE_UP_M``), as in the
+plane: a user arriving on their own route enters the corridor from its side, and the fade-in alone
+would let a pad land on the target's edge. Backing out is never held back.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from mjassist.assistance.guide import (
     FULL_GUIDE_M,
     GUIDE_GAIN_PER_S,
     GUIDE_RADIUS_M,
+    LINE_UP_M,
     MAX_DEPTH_M,
     ON_LINE_M,
 )
@@ -102,10 +106,13 @@ class SpatialApproachGuide:
             if depth > FULL_GUIDE_M
             else alpha
         )
-        vc = vc + across * (-self.gain_per_s * e - vc)
         deepest = -self.gain_per_s * s
+        hold = max(0.0, -self.gain_per_s * (s + depth))  # no deeper than the pre-grasp pose (or here)
+        if va > 0.0 and s > -depth and float(e @ e) > LINE_UP_M * LINE_UP_M:
+            across, deepest = alpha, min(deepest, hold)
+        vc = vc + across * (-self.gain_per_s * e - vc)
         if float(quat_angle_rad(pose[3:], self.quaternion[k])) > ALIGN_RAD:
-            deepest = min(deepest, max(0.0, -self.gain_per_s * (s + depth)))
+            deepest = min(deepest, hold)
         if va > deepest:
             va += alpha * (deepest - va)
         return va * a + vc
