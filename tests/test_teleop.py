@@ -400,15 +400,15 @@ def test_an_interrupt_while_the_videos_render_leaves_every_written_file_whole(x_
     session = Session(x_display, args, tmp_path / "state.jsonl")
     try:
         session.key("KP_6", 50, key=6)
-        # 8 s in all: 200 frames to render, so that the interrupt comes well within the render
-        # (50 frames could finish within the wait below)
-        session.key("KP_5", 150, key=5)
+        session.key("KP_5", 150, key=5)  # 8 s in all: 200 frames to render
         session.key("F10", 0)
+        # The recording is written when the trial ends, while the viewer still closes (where
+        # Ctrl-C means quit, and the video is then rendered): interrupt once the video's partial
+        # file shows that the render has begun.
         deadline = time.monotonic() + 60
-        while not files["rrd"].exists() and time.monotonic() < deadline:
-            time.sleep(0.05)
+        while not list(tmp_path.glob("s.*.partial.mp4")) and time.monotonic() < deadline:
+            time.sleep(0.02)
         assert files["rrd"].exists(), "the recording was not written before the video"
-        time.sleep(0.5)
         assert not files["mp4"].exists()  # still rendering
         assert session.proc.poll() is None, "the session ended before the interrupt"
         session.proc.send_signal(signal.SIGINT)
