@@ -213,6 +213,10 @@ class StateLog:
         raise AssertionError(f"state log never satisfied the wait; last rows: {self.rows()[-3:]}")
 
 
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 class Session:
     """``python -m mjassist teleop`` on ``display``: its window, its state log, keys to press."""
 
@@ -221,7 +225,9 @@ class Session:
         cmd = [sys.executable, "-m", "mjassist", "teleop", "--state-log", str(state), *args]
         cmd += ["--max-seconds", "50"]  # a safety net, not the way out
         pipes = {"stdout": subprocess.PIPE, "stderr": subprocess.PIPE, "text": True}
-        self.proc = subprocess.Popen(cmd, env=self.env, cwd=state.parent, **pipes)
+        # A shell's background job ignores SIGINT, and its children inherit that: the session
+        # gets the default disposition, so that Ctrl-C reaches it as it would from a terminal.
+        self.proc = subprocess.Popen(cmd, env=self.env, cwd=state.parent, preexec_fn=_default_sigint, **pipes)
         self.log = StateLog(state)
         try:
             self.find_window()
