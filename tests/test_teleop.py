@@ -408,9 +408,8 @@ def test_an_interrupt_while_the_videos_render_leaves_every_written_file_whole(x_
         session.key("KP_6", 50, key=6)
         session.key("KP_5", 150, key=5)  # 8 s in all: 200 frames to render
         session.key("F10", 0)
-        # The recording is written when the trial ends, while the viewer still closes (where
-        # Ctrl-C means quit, and the video is then rendered): interrupt once the video's partial
-        # file shows that the render has begun.
+        # The recording appearing does not say the render has begun: interrupt once the video's
+        # partial file shows that it has.
         deadline = time.monotonic() + 60
         while not list(tmp_path.glob("s.*.partial.mp4")) and time.monotonic() < deadline:
             time.sleep(0.02)

@@ -322,15 +322,13 @@ def read_run(folder: Path, name: str) -> dict:
 def read_arm_runs(folder: Path) -> dict:
     """results["arm"] from the outputs of the commands docs/arm.md lists, run into ``folder``:
     eval_arm/, pp_jaco/, pp_floating/ (each read by ``read_run``) and bench_arm.json."""
-
-    def run_of(name: str) -> dict:
-        return read_run(folder, name)
-
     arm: dict = {}
     if (folder / "eval_arm" / "summary.json").is_file():
-        arm["evaluation"] = run_of("eval_arm")
+        arm["evaluation"] = read_run(folder, "eval_arm")
     pick = {
-        r: run_of(f"pp_{r}") for r in ("jaco", "floating") if (folder / f"pp_{r}" / "summary.json").is_file()
+        r: read_run(folder, f"pp_{r}")
+        for r in ("jaco", "floating")
+        if (folder / f"pp_{r}" / "summary.json").is_file()
     }
     if pick:
         arm["pick_place"] = pick
