@@ -26,7 +26,7 @@ from mjassist.errors import InvalidArgumentError, InvalidTypeError
 from mjassist.geometry import se3
 from mjassist.grasping.grasps import GraspCandidate, Method
 from mjassist.grasping.spatial_filters import symmetric_rotation_distance
-from mjassist.grasping.spatial_grasps import SpatialGraspCandidate
+from mjassist.grasping.spatial_grasps import SpatialGraspCandidate, approach_axis
 from mjassist.names import Mode
 
 DT = 0.04
@@ -384,14 +384,62 @@ def test_guide_lines_the_hand_up_before_it_goes_deeper(bank):
     # before the pre-grasp pose nothing is lined up
     above = _pose(g.pose[:3] + e + np.array([0.0, 0.0, 0.055]))
     np.testing.assert_allclose(guide.apply(above, down, 1, 1.0), down)
-    # within LINE_UP_M (4 mm) the push goes in at full speed
+    # within LINE_UP_M (4 mm) the push goes in at full speed, with the full feedback across (the
+    # fade-in would give two thirds of it here)
     near = guide.apply(_pose(g.pose[:3] + np.array([0.002, 0.0, 0.03])), down, 1, 1.0)
-    assert near[2] == pytest.approx(-0.1)
+    np.testing.assert_allclose(near, [-8.0 * 0.002, 0.0, -0.1], atol=1e-12)
     # moving sideways is not lined up: the fade-in (two thirds, 3 cm back) lets the user leave
     side = np.array([0.1, 0.0, 0.0])
     out = guide.apply(_pose(g.pose[:3] + e + np.array([0.0, 0.0, 0.03])), side, 1, 1.0)
     fade = (0.05 - 0.03) / (0.05 - 0.02)
     np.testing.assert_allclose(out[:2], [0.1 + fade * (-8.0 * 0.006 - 0.1), fade * 8.0 * 0.008], atol=1e-12)
+
+
+def _release_at(assistant: SpatialAssistant, bank, k, back_m, steps=400):
+    """A kinematic loop: the user heads for candidate k's pre-grasp point at 0.1 m/s, pushes in
+    along its approach and lets go ``back_m`` before the grasp; the hand follows the command
+    exactly. Returns the infos and the positions the hand was at."""
+    g = bank.grasps[k]
+    axis = approach_axis(g.pose)
+    pre = g.pregrasp_pose(0.05)[:3]
+    p, q = START.copy(), IDENTITY.copy()
+    assistant.reset(_pose(p, q), 0.08)
+    infos, positions, in_leg = [], [], False
+    for _ in range(steps):
+        in_leg = in_leg or np.linalg.norm(pre - p) <= 0.004
+        s = float((p - g.pose[:3]) @ axis)
+        if not in_leg:
+            d = pre - p
+            u = d / np.linalg.norm(d) * min(0.1, float(np.linalg.norm(d)) / DT)
+        else:
+            u = 0.1 * axis if s < -back_m else np.zeros(3)
+        command, info = assistant.step(_pose(p, q), u)
+        infos.append(info)
+        positions.append(p.copy())
+        p, q = p + command.velocity * DT, command.quaternion
+        if command.closing:
+            break
+    return infos, positions
+
+
+def test_released_on_the_approach_near_the_grasp_the_hand_finishes_the_reach(bank):
+    k, g = 1, bank.grasps[1]  # straight down, the corridor 5 cm deep
+    axis = approach_axis(g.pose)
+    infos, positions = _release_at(SpatialAssistant(bank, "bayes"), bank, k, back_m=0.015)
+    assert "close" in infos[-1].events, "released 1.5 cm before the grasp, the hand never closed"
+    assert np.linalg.norm(positions[-1] - g.pose[:3]) <= 0.005
+    # released further back than FINISH_M (2 cm), it rests open near where it was let go
+    infos, positions = _release_at(SpatialAssistant(bank, "bayes"), bank, k, back_m=0.03)
+    assert not any("close" in i.events for i in infos)
+    assert float((positions[-1] - g.pose[:3]) @ axis) < -0.02
+    # without homing the release confirms only at the grasp: nothing closes
+    infos, _ = _release_at(SpatialAssistant(bank, "bayes", home=False), bank, k, back_m=0.015)
+    assert not any("close" in i.events for i in infos)
+    # "lined up": within LINE_UP_M (4 mm) of the axis, at most the given depth before the grasp
+    guide = SpatialApproachGuide.from_bank(bank)
+    assert guide.lined_up(_pose(g.pose[:3] + np.array([0.003, 0.0, 0.015])), k, 0.02)
+    assert not guide.lined_up(_pose(g.pose[:3] + np.array([0.003, 0.003, 0.015])), k, 0.02)
+    assert not guide.lined_up(_pose(g.pose[:3] + np.array([0.0, 0.0, 0.025])), k, 0.02)
 
 
 def test_nearer_twin_picks_the_half_turn_closer_to_the_start():

@@ -33,7 +33,7 @@ from mjassist.assistance.assist import (
     check_assistant_inputs,
 )
 from mjassist.assistance.command import StepInfo
-from mjassist.assistance.guide import GUIDE_RADIUS_M
+from mjassist.assistance.guide import FULL_GUIDE_M, GUIDE_RADIUS_M
 from mjassist.assistance.intent import IntentEstimate
 from mjassist.assistance.lqr import PAPER_SCHEDULE, CostSchedule, GainTable, solve_gains
 from mjassist.assistance.spatial_arbitration import SPATIAL_ARBITRATIONS
@@ -55,6 +55,9 @@ from mjassist.hands.spatial import turn_toward
 from mjassist.names import Mode
 
 ALIGNED_RAD = 1e-6  # the commanded orientation is the grasp's (the turn has finished)
+# Released this near the grasp on its approach line (where the guide holds the hand on the line
+# in full, the fingers among the neighbours), the user has come to grasp it.
+FINISH_M = FULL_GUIDE_M
 
 
 class SpatialAssistant:
@@ -214,7 +217,9 @@ class SpatialAssistant:
             self._aperture = float(self.bank.apertures[sel, phase])
         if self.guide and weight > 0.0:
             velocity = self.approach.apply(pose, velocity, sel, weight)
-        at_grasp = self._at_grasp(pose, sel, int(est.steps_to_go[sel]))
+        at_grasp = self._at_grasp(pose, sel, int(est.steps_to_go[sel])) or (
+            idle and self.home and self._finishing(pose, sel)
+        )
         if not (at_grasp and (idle or self._pushing_in(user_velocity, sel))):
             self._settling = 0
             return velocity
@@ -264,6 +269,17 @@ class SpatialAssistant:
         d[steps_to_go > 1] = np.inf
         k = int(np.argmin(d))
         return k if d[k] <= self.close_tol_m else -1
+
+    def _finishing(self, pose: FloatArray, sel: int) -> bool:
+        """Released on the selected approach's last ``FINISH_M``, lined up and turned to the grasp:
+        the release confirms the grasp, and homing takes the hand the rest of the way (the LQR
+        holds an idle hand at its phase waypoint, which on a 4 mm waypoint spacing can be 6 mm
+        out, past the close tolerance: the hand would rest there, open, until the timeout)."""
+        if sel < 0 or not self.approach.lined_up(pose, sel, FINISH_M):
+            return False
+        q = self._grasp_q[sel]
+        aligned = float(quat_angle_rad(pose[3:], q)) <= self.close_tol_rad
+        return aligned and float(quat_angle_rad(self._quat, q)) <= ALIGNED_RAD
 
     def _at_grasp(self, pose: FloatArray, sel: int, steps_to_go: int) -> bool:
         """At the end of the selected trajectory within tolerance, turned to the grasp."""

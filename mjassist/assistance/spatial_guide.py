@@ -5,10 +5,13 @@ Inside the corridor, in proportion to the assistance weight: the motion across t
 (3,) vector perpendicular to it) is replaced by a feedback onto the axis, fading in from the
 pre-grasp pose to all of it ``FULL_GUIDE_M`` before the grasp; the hand goes no deeper than the
 grasp, and no deeper than the pre-grasp pose while its orientation is more than ``ALIGN_RAD``
-off the grasp's; pushed in past the pre-grasp pose while more than ``LINE_UP_M`` off the axis, it
-is lined up first (the feedback across in full, no deeper until within ``LINE_UP_M``), as in the
-plane: a user arriving on their own route enters the corridor from its side, and the fade-in alone
-would let a pad land on the target's edge. Backing out is never held back.
+off the grasp's. Pushed in past the pre-grasp pose, the hand gets the feedback across in full,
+without the fade-in, and while more than ``LINE_UP_M`` off the axis it goes no deeper: a user
+arriving on their own route enters the corridor from its side, and with the fade-in alone a pad
+landed on the target's edge, 2-4 mm off the axis, a few cm before the grasp. (The planar guide
+keeps the fade-in within ``LINE_UP_M``: this was chosen on the 3D development scenes, and the
+plane was not re-evaluated with it.) Moving sideways or out still gets only the fade-in, so a
+user may leave; backing out is never held back.
 """
 
 from __future__ import annotations
@@ -85,6 +88,15 @@ class SpatialApproachGuide:
         # sqrt(e . e) is np.linalg.norm's own formula, without its overhead: this runs every step
         return -float(self.depth_m[k]) - self.radius_m <= s and math.sqrt(float(e @ e)) <= self.radius_m
 
+    def lined_up(self, pose: FloatArray, k: int, within_m: float) -> bool:
+        """Whether the TCP ``pose`` (7,) is on candidate ``k``'s approach axis (at most ``LINE_UP_M``
+        off it), no more than ``within_m`` (m) before the grasp."""
+        a = self.axis[k]
+        offset = pose[:3] - self.grasp_m[k]
+        s = float(offset @ a)
+        e = offset - s * a
+        return -within_m <= s and float(e @ e) <= LINE_UP_M * LINE_UP_M
+
     def apply(self, pose: FloatArray, velocity: FloatArray, k: int, strength: float) -> FloatArray:
         """The (3,) velocity guided on candidate ``k``'s approach from the TCP ``pose`` (7,) and
         the (3,) ``velocity`` the arbitration chose; ``velocity`` itself outside the corridor or
@@ -108,8 +120,10 @@ class SpatialApproachGuide:
         )
         deepest = -self.gain_per_s * s
         hold = max(0.0, -self.gain_per_s * (s + depth))  # no deeper than the pre-grasp pose (or here)
-        if va > 0.0 and s > -depth and float(e @ e) > LINE_UP_M * LINE_UP_M:
-            across, deepest = alpha, min(deepest, hold)
+        if va > 0.0 and s > -depth:  # pushed in past the pre-grasp pose: onto the axis in full
+            across = alpha
+            if float(e @ e) > LINE_UP_M * LINE_UP_M:
+                deepest = min(deepest, hold)
         vc = vc + across * (-self.gain_per_s * e - vc)
         if float(quat_angle_rad(pose[3:], self.quaternion[k])) > ALIGN_RAD:
             deepest = min(deepest, hold)
