@@ -1,8 +1,9 @@
 """The spatial assistant: the planar ``Assistant`` in SE(3). The user drives only the TCP's
 position (a (3,) velocity); in the assisted modes the system sets the orientation (turned toward
 the selected trajectory's at ``turn_rate_rad_s``) and the fingers, guides the approach, homes the
-hand onto the grasp and closes, exactly as in the plane; in manual mode the user also turns the
-hand (world angular velocity) and closes it.
+hand onto the grasp and closes, as in the plane; unlike the plane, a release on the approach's
+last ``FINISH_M``, lined up, also homes and closes (``_finishing``). In manual mode the user also
+turns the hand (world angular velocity) and closes it.
 
 Modes are the planar ones (``Mode``), each one arbitration class (``SPATIAL_ARBITRATIONS``); the
 intent estimate is ``SpatialIntentEstimator``'s, the steps are reported as ``StepInfo``.
