@@ -94,9 +94,12 @@ def _pose(p, q=IDENTITY) -> np.ndarray:
     return np.concatenate([p, q])
 
 
-def _drive(assistant: SpatialAssistant, bank, k, steps=400, user_speed=0.1, pause_at_end=True):
-    """A kinematic loop: the user heads for candidate k's pre-grasp then its grasp at 0.1 m/s;
-    the hand follows the command exactly. Returns the infos, the commands and the final pose."""
+def _drive(
+    assistant: SpatialAssistant, bank, k, steps=400, user_speed=0.1, pause_at_end=True, release_m=None
+):
+    """A kinematic loop: the user heads for candidate k's pre-grasp then its grasp at 0.1 m/s
+    (letting go ``release_m`` before the grasp along its approach, if given); the hand follows the
+    command exactly. Returns the infos, the commands and the final pose."""
     g = bank.grasps[k]
     aim = [g.pregrasp_pose(0.05)[:3], g.pose[:3]]
     p, q = START.copy(), IDENTITY.copy()
@@ -109,9 +112,10 @@ def _drive(assistant: SpatialAssistant, bank, k, steps=400, user_speed=0.1, paus
         target = aim[0]
         d = target - p
         n = float(np.linalg.norm(d))
+        released = release_m is not None and float((p - g.pose[:3]) @ approach_axis(g.pose)) >= -release_m
         u = (
             np.zeros(3)
-            if (n < 0.002 and pause_at_end and len(aim) == 1)
+            if len(aim) == 1 and ((n < 0.002 and pause_at_end) or released)
             else d / max(n, 1e-12) * min(user_speed, n / DT)
         )
         command, info = assistant.step(_pose(p, q), u)
@@ -395,45 +399,18 @@ def test_guide_lines_the_hand_up_before_it_goes_deeper(bank):
     np.testing.assert_allclose(out[:2], [0.1 + fade * (-8.0 * 0.006 - 0.1), fade * 8.0 * 0.008], atol=1e-12)
 
 
-def _release_at(assistant: SpatialAssistant, bank, k, back_m, steps=400):
-    """A kinematic loop: the user heads for candidate k's pre-grasp point at 0.1 m/s, pushes in
-    along its approach and lets go ``back_m`` before the grasp; the hand follows the command
-    exactly. Returns the infos and the positions the hand was at."""
-    g = bank.grasps[k]
-    axis = approach_axis(g.pose)
-    pre = g.pregrasp_pose(0.05)[:3]
-    p, q = START.copy(), IDENTITY.copy()
-    assistant.reset(_pose(p, q), 0.08)
-    infos, positions, in_leg = [], [], False
-    for _ in range(steps):
-        in_leg = in_leg or np.linalg.norm(pre - p) <= 0.004
-        s = float((p - g.pose[:3]) @ axis)
-        if not in_leg:
-            d = pre - p
-            u = d / np.linalg.norm(d) * min(0.1, float(np.linalg.norm(d)) / DT)
-        else:
-            u = 0.1 * axis if s < -back_m else np.zeros(3)
-        command, info = assistant.step(_pose(p, q), u)
-        infos.append(info)
-        positions.append(p.copy())
-        p, q = p + command.velocity * DT, command.quaternion
-        if command.closing:
-            break
-    return infos, positions
-
-
 def test_released_on_the_approach_near_the_grasp_the_hand_finishes_the_reach(bank):
     k, g = 1, bank.grasps[1]  # straight down, the corridor 5 cm deep
     axis = approach_axis(g.pose)
-    infos, positions = _release_at(SpatialAssistant(bank, "bayes"), bank, k, back_m=0.015)
+    infos, _, final = _drive(SpatialAssistant(bank, "bayes"), bank, k, release_m=0.015)
     assert "close" in infos[-1].events, "released 1.5 cm before the grasp, the hand never closed"
-    assert np.linalg.norm(positions[-1] - g.pose[:3]) <= 0.005
+    assert np.linalg.norm(final[:3] - g.pose[:3]) <= 0.005
     # released further back than FINISH_M (2 cm), it rests open near where it was let go
-    infos, positions = _release_at(SpatialAssistant(bank, "bayes"), bank, k, back_m=0.03)
+    infos, _, final = _drive(SpatialAssistant(bank, "bayes"), bank, k, release_m=0.03)
     assert not any("close" in i.events for i in infos)
-    assert float((positions[-1] - g.pose[:3]) @ axis) < -0.02
+    assert float((final[:3] - g.pose[:3]) @ axis) < -0.02
     # without homing the release confirms only at the grasp: nothing closes
-    infos, _ = _release_at(SpatialAssistant(bank, "bayes", home=False), bank, k, back_m=0.015)
+    infos, _, _ = _drive(SpatialAssistant(bank, "bayes", home=False), bank, k, release_m=0.015)
     assert not any("close" in i.events for i in infos)
     # "lined up": within LINE_UP_M (4 mm) of the axis, at most the given depth before the grasp
     guide = SpatialApproachGuide.from_bank(bank)

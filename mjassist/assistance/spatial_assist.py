@@ -276,11 +276,7 @@ class SpatialAssistant:
         the release confirms the grasp, and homing takes the hand the rest of the way (the LQR
         holds an idle hand at its phase waypoint, which on a 4 mm waypoint spacing can be 6 mm
         out, past the close tolerance: the hand would rest there, open, until the timeout)."""
-        if sel < 0 or not self.approach.lined_up(pose, sel, FINISH_M):
-            return False
-        q = self._grasp_q[sel]
-        aligned = float(quat_angle_rad(pose[3:], q)) <= self.close_tol_rad
-        return aligned and float(quat_angle_rad(self._quat, q)) <= ALIGNED_RAD
+        return sel >= 0 and self.approach.lined_up(pose, sel, FINISH_M) and self._turned_to(pose, sel)
 
     def _at_grasp(self, pose: FloatArray, sel: int, steps_to_go: int) -> bool:
         """At the end of the selected trajectory within tolerance, turned to the grasp."""
@@ -288,9 +284,14 @@ class SpatialAssistant:
             return False
         offset = pose[:3] - self._grasp_p[sel]
         near = math.sqrt(float(offset @ offset)) <= self.close_tol_m  # np.linalg.norm's formula
+        return near and self._turned_to(pose, sel)
+
+    def _turned_to(self, pose: FloatArray, sel: int) -> bool:
+        """The hand within the close's orientation tolerance of grasp ``sel``'s, and the turn
+        commanded toward it finished."""
         q = self._grasp_q[sel]
         aligned = float(quat_angle_rad(pose[3:], q)) <= self.close_tol_rad
-        return near and aligned and float(quat_angle_rad(self._quat, q)) <= ALIGNED_RAD
+        return aligned and float(quat_angle_rad(self._quat, q)) <= ALIGNED_RAD
 
     def _command(self, velocity: FloatArray) -> SpatialCommand:
         """The targets from ``velocity`` (3,) m/s, its speed capped at ``top_speed_m_s``."""

@@ -79,22 +79,23 @@ class SpatialApproachGuide:
             arr.flags.writeable = False
         return cls(grasp, quat, axis, depth, radius_m, gain_per_s)
 
+    def _along_across(self, pose: FloatArray, k: int) -> tuple[float, FloatArray]:
+        """The TCP ``pose``'s (7,) offset from candidate ``k``'s grasp: along its approach (m,
+        <= 0 before the grasp) and across it ((3,), m)."""
+        offset = pose[:3] - self.grasp_m[k]
+        s = float(offset @ self.axis[k])
+        return s, offset - s * self.axis[k]
+
     def in_corridor(self, pose: FloatArray, k: int) -> bool:
         """Whether the TCP ``pose`` (7,) is inside candidate ``k``'s approach corridor."""
-        a = self.axis[k]
-        offset = pose[:3] - self.grasp_m[k]
-        s = float(offset @ a)
-        e = offset - s * a
+        s, e = self._along_across(pose, k)
         # sqrt(e . e) is np.linalg.norm's own formula, without its overhead: this runs every step
         return -float(self.depth_m[k]) - self.radius_m <= s and math.sqrt(float(e @ e)) <= self.radius_m
 
     def lined_up(self, pose: FloatArray, k: int, within_m: float) -> bool:
         """Whether the TCP ``pose`` (7,) is on candidate ``k``'s approach axis (at most ``LINE_UP_M``
         off it), no more than ``within_m`` (m) before the grasp."""
-        a = self.axis[k]
-        offset = pose[:3] - self.grasp_m[k]
-        s = float(offset @ a)
-        e = offset - s * a
+        s, e = self._along_across(pose, k)
         return -within_m <= s and float(e @ e) <= LINE_UP_M * LINE_UP_M
 
     def apply(self, pose: FloatArray, velocity: FloatArray, k: int, strength: float) -> FloatArray:
@@ -103,10 +104,8 @@ class SpatialApproachGuide:
         at ``strength`` <= 0 (clipped to at most 1)."""
         if strength <= 0.0:
             return velocity
+        s, e = self._along_across(pose, k)
         a = self.axis[k]
-        offset = pose[:3] - self.grasp_m[k]
-        s = float(offset @ a)  # along the approach, <= 0 before the grasp
-        e = offset - s * a  # across it
         depth = float(self.depth_m[k])
         if not (-depth - self.radius_m <= s and math.sqrt(float(e @ e)) <= self.radius_m):
             return velocity
